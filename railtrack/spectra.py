@@ -1,0 +1,93 @@
+"""1/3-octave band spectra (IEC 61260-1, base 10) of the response to random roughness.
+
+``G_p(ω) = |H_p(ω)|² S_r(ω)`` and the band rms ``p_rms = sqrt(∫_band G_p dω)``,
+integrated by Gauss–Legendre quadrature on each band: every band's nodes go into one
+vectorised evaluation of the FRFs.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import require
+from .interaction import track_frfs
+from .roughness import psd_from_spec, temporal_psd
+
+__all__ = ["third_octave_bands", "band_rms", "BandSpectra", "band_spectra", "band_ratio_db"]
+
+G = 10 ** 0.3  # base-10 octave ratio (IEC 61260-1)
+
+
+def third_octave_bands(f_lo=10.0, f_hi=1000.0):
+    """Exact midband frequencies and band edges (Hz) of the bands covering [f_lo, f_hi].
+
+    Returns ``(centre, lower, upper)``, each shape (nb,); ``centre = 1000 G^(x/3)``.
+    """
+    require(0 < f_lo <= f_hi, f"band range must satisfy 0 < f_lo <= f_hi, got {f_lo}, {f_hi}")
+    x = np.arange(np.ceil(10 * np.log10(f_lo / 1000) - 1e-9),
+                  np.floor(10 * np.log10(f_hi / 1000) + 1e-9) + 1)
+    centre = 1000 * G ** (x / 3)
+    return centre, centre * G ** (-1 / 6), centre * G ** (1 / 6)
+
+
+def _nodes(lower, upper, n):
+    t, w = np.polynomial.legendre.leggauss(n)
+    half = (upper - lower)[:, None] / 2
+    return ((lower + upper)[:, None] / 2 + half * t), half * w  # (nb, n) each, Hz
+
+
+def band_rms(psd_of_omega, lower, upper, n=48):
+    """Band rms ``sqrt(∫ G(ω) dω)`` over bands ``[lower, upper]`` (Hz).
+
+    ``psd_of_omega`` maps angular frequency (rad/s, any shape) to a one-sided PSD per
+    rad/s; it is called once with all nodes.
+    """
+    f, w = _nodes(np.asarray(lower, float), np.asarray(upper, float), n)
+    return _integrate(psd_of_omega(2 * np.pi * f), w)
+
+
+def _integrate(psd_at_nodes, w):
+    """``sqrt(∫ G dω)`` per band from PSD values at the nodes; ``w`` are weights in Hz."""
+    return np.sqrt((psd_at_nodes * w).sum(-1) * 2 * np.pi)
+
+
+@dataclass(frozen=True)
+class BandSpectra:
+    """Band rms of the response to random roughness."""
+
+    band_centre: np.ndarray
+    """Exact midband frequencies, Hz."""
+    wheel_velocity_rms: np.ndarray
+    """m/s."""
+    rail_velocity_rms: np.ndarray
+    """m/s."""
+    contact_force_rms: np.ndarray
+    """N."""
+    roughness_rms: np.ndarray
+    """m."""
+
+
+def band_spectra(params, pad, damping="hysteretic", speed=None, f_lo=10.0, f_hi=1000.0,
+                 n=48, equilibrium=None, psd=None):
+    """1/3-octave spectra of wheel speed, rail speed and contact force.
+
+    ``speed`` in m/s (default: the parameter set's); ``psd`` a wavenumber PSD (default:
+    the parameter set's roughness).
+    """
+    speed = params.speed if speed is None else speed
+    psd = psd_from_spec(params.roughness) if psd is None else psd
+    centre, lower, upper = third_octave_bands(f_lo, f_hi)
+    f, w = _nodes(lower, upper, n)
+    frf = track_frfs(params, pad, f.ravel(), damping, equilibrium=equilibrium)
+    S = temporal_psd(psd, 2 * np.pi * f, speed)
+
+    def rms(h):
+        return _integrate(np.abs(h.reshape(f.shape)) ** 2 * S, w)
+
+    return BandSpectra(centre, rms(frf.velocity("wheel_displacement")),
+                       rms(frf.velocity("rail_displacement")), rms(frf.contact_force),
+                       rms(np.ones(f.size)))
+
+
+def band_ratio_db(a, b):
+    """Level difference ``20 log10(a/b)`` in dB, elementwise."""
+    return 20 * np.log10(np.asarray(a) / np.asarray(b))

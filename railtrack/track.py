@@ -82,7 +82,9 @@ class TrackParameters:
     roughness: dict
     """Roughness PSD specification (see :mod:`railtrack.roughness`)."""
     digest: str
-    """sha256 of the physical content of the file (provenance text excluded)."""
+    """sha256 of everything physical: the file (provenance text excluded) and its causal laws."""
+    base_digest: str
+    """sha256 of the file alone (what the causal laws were calibrated from)."""
     source: str
     """Path of the file read."""
 
@@ -198,14 +200,21 @@ def load_parameters(path=None):
         return LayerDamping(float(_get(tbl, "eta", f"damping.{name}.")),
                             float(tbl.get("f_viscous", 100.0)))
 
-    causal = {}
+    causal, base_digest = {}, _digest(data)
     cfile = data.get("damping", {}).get("causal_file")
-    if cfile:
+    cdata = None
+    if cfile and (path.parent / cfile).exists():
         cpath = path.parent / cfile
-        if cpath.exists():
+        try:
             cdata = json.loads(cpath.read_text())
-            for name, entry in cdata.get("variants", {}).items():
+            for name, entry in cdata["variants"].items():
                 causal[name] = (Maxwell(**entry["pad"]), Maxwell(**entry["ballast"]))
+        except (ValueError, KeyError, TypeError) as exc:
+            raise ParameterError(f"causal damping file {cpath} is malformed: {exc}") from None
+        if cdata.get("parameter_digest") != base_digest:
+            raise ParameterError(
+                f"causal damping file {cpath} was calibrated for another parameter set "
+                "(digest differs); rerun 'railtrack calibrate-causal --write'")
     wheel = _get(data, "wheel", "")
     from_contact = _get(data, "contact", "")
     n_samples = int(_get(_get(data, "fit", ""), "samples", "fit."))
@@ -228,7 +237,9 @@ def load_parameters(path=None):
         load=val("operation", "load", "N"),
         speed=val("operation", "speed_kmh", "km/h") / 3.6,
         roughness=dict(_get(data, "roughness", "")),
-        digest=_digest(data), source=str(path),
+        digest=_digest({"file": data, "causal": {k: (a.to_dict(), b.to_dict())
+                                                  for k, (a, b) in causal.items()}}),
+        base_digest=base_digest, source=str(path),
     )
 
 

@@ -139,19 +139,23 @@ def solve_segmented(lam, lengths, EI, force, offsets=None):
     n = 4 * (nz - 1) + 2
     M = np.zeros(batch + (n, n), dtype=complex)
     rhs = np.zeros(batch + (n,), dtype=complex)
-    pw = np.arange(4)
+    # scaled derivative orders 0..3 of each basis function: batch + (4, nr); products,
+    # not complex powers, which numpy evaluates through exp/log
+    powers = []
+    for rj in rho:
+        r2 = rj * rj
+        powers.append(np.stack([np.ones_like(rj), rj, r2, r2 * rj], axis=-2))
 
     def rows(j, at_end):
         """Scaled derivatives 0..3 of zone j's basis at its start or end: ``batch + (4, nr)``."""
+        if j == nz - 1:
+            return powers[j]  # decaying basis exp(r ξ) is 1 at the zone start
         r = roots[j]
-        if j < nz - 1:
-            L = lengths[..., j][..., None]
-            shift = np.where(r.real > 0, L, 0.0)
-            xi = L if at_end else np.zeros_like(L)
-            phi = np.exp(r * (xi - shift))
-        else:
-            phi = np.ones_like(r)
-        return rho[j][..., None, :] ** pw[:, None] * phi[..., None, :]
+        L = lengths[..., j][..., None]
+        positive_re = r.real > 0
+        # exp(r (ξ - L)) for Re r > 0, exp(r ξ) otherwise
+        phi = np.exp(r * np.where(positive_re, 0.0 if at_end else -L, L if at_end else 0.0))
+        return powers[j] * phi[..., None, :]
 
     cols = np.concatenate([[0], np.cumsum([4] * (nz - 1) + [2])])
     d0 = rows(0, at_end=False)

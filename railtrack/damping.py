@@ -51,12 +51,15 @@ class Maxwell:
         return {"g0": self.g0, "g": list(self.g), "tau": list(self.tau)}
 
 
-def fit_maxwell(eta, f_lo, f_hi, n_branches=8, weights=None, f=None):
-    """Generalised Maxwell law whose factor approximates ``1 + i η`` over ``[f_lo, f_hi]``.
+def fit_maxwell(eta, f_lo, f_hi, n_branches=8):
+    """Generalised Maxwell law whose loss factor follows ``η`` over ``[f_lo, f_hi]``.
 
-    Relaxation frequencies are log-spaced over the band widened by a factor 3 each
-    side; the strengths follow from non-negative least squares on the complex factor,
-    so the law is passive by construction.
+    A causal law with a constant loss factor must stiffen with frequency
+    (Kramers–Kronig): the target is the constant-Q factor
+    ``(1 + iη) (ω/ω_c)^(2 arctan(η)/π)``, equal to ``1 + iη`` at the band's geometric
+    centre ``ω_c``. Relaxation frequencies are log-spaced over the band widened by a
+    factor 3 each side; the strengths follow from non-negative least squares on the
+    relative complex error, so the law is passive by construction.
 
     Parameters
     ----------
@@ -64,20 +67,18 @@ def fit_maxwell(eta, f_lo, f_hi, n_branches=8, weights=None, f=None):
         Target loss factor.
     f_lo, f_hi : float
         Band, Hz.
-    weights : array_like, optional
-        Weight per frequency of ``f`` (default: uniform on a log grid).
+    n_branches : int
+        Number of Maxwell branches.
     """
     eta = positive("eta", eta)
     require(0 < f_lo < f_hi, f"fit band must satisfy 0 < f_lo < f_hi, got {f_lo}, {f_hi}")
-    f = np.geomspace(f_lo, f_hi, 200) if f is None else np.asarray(f, dtype=float)
-    wts = np.ones_like(f) if weights is None else np.asarray(weights, dtype=float)
+    f = np.geomspace(f_lo, f_hi, 200)
+    target = (1 + 1j * eta) * (f / np.sqrt(f_lo * f_hi)) ** (2 * np.arctan(eta) / np.pi)
     tau = 1 / (2 * np.pi * np.geomspace(f_lo / 3, f_hi * 3, n_branches))
     jwt = 1j * 2 * np.pi * f[:, None] * tau
-    basis = np.hstack([np.ones((f.size, 1)), jwt / (1 + jwt)]) / abs(1 + 1j * eta)
-    target = np.full(f.size, 1 + 1j * eta) / abs(1 + 1j * eta)
-    A = np.vstack([basis.real, basis.imag]) * np.concatenate([wts, wts])[:, None]
-    b = np.concatenate([target.real, target.imag]) * np.concatenate([wts, wts])
-    x, _ = nnls(A, b)
+    basis = np.hstack([np.ones((f.size, 1)), jwt / (1 + jwt)]) / np.abs(target)[:, None]
+    rel = target / np.abs(target)
+    x, _ = nnls(np.vstack([basis.real, basis.imag]), np.concatenate([rel.real, rel.imag]))
     x[0] = max(x[0], 1e-6)
     return Maxwell(float(x[0]), tuple(map(float, x[1:])), tuple(map(float, tau)))
 

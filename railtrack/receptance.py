@@ -17,6 +17,8 @@ from .beam import solve_segmented
 from .equilibrium import equilibrium_of
 from .errors import ParameterError
 
+CHUNK = 4096  # frequencies per batched solve
+
 __all__ = ["Receptance", "check_frequencies", "foundation_stiffness", "receptance",
            "rail_receptance"]
 
@@ -24,9 +26,11 @@ __all__ = ["Receptance", "check_frequencies", "foundation_stiffness", "receptanc
 def check_frequencies(f, name="frequency"):
     """Frequencies as a float array, all finite and > 0 Hz, else :class:`ParameterError`."""
     f = np.atleast_1d(np.asarray(f, dtype=float))
-    if f.size == 0 or not np.all(np.isfinite(f)) or np.any(f <= 0):
-        raise ParameterError(f"{name} must be finite and > 0 Hz (got min "
-                             f"{np.nanmin(f) if f.size else 'none'})")
+    if f.size == 0:
+        raise ParameterError(f"{name}: need at least one value (finite, > 0 Hz)")
+    bad = ~(np.isfinite(f) & (f > 0))
+    if np.any(bad):
+        raise ParameterError(f"{name} must be finite and > 0 Hz, got {f[bad][0]!r}")
     return f
 
 
@@ -80,7 +84,10 @@ def receptance(f, EI, m, ms, zones, lengths, pad_factor, ballast_factor):
     s = foundation_stiffness(omega[:, None], k[:, 0], k[:, 1], ms,
                              np.asarray(pad_factor)[:, None], np.asarray(ballast_factor)[:, None])
     lam = (m * omega[:, None] ** 2 - s) / EI
-    return solve_segmented(lam, np.asarray(lengths, dtype=float), EI, 1.0).w0
+    lengths = np.asarray(lengths, dtype=float)
+    # chunks keep the batched 10×10 systems in cache (large batches run ~1.5× slower)
+    return np.concatenate([solve_segmented(lam[i:i + CHUNK], lengths, EI, 1.0).w0
+                           for i in range(0, f.size, CHUNK)])
 
 
 def rail_receptance(params, pad, f, damping="hysteretic", homogeneous=False, load=None,

@@ -87,6 +87,8 @@ class TrackParameters:
     """sha256 of the file alone (what the causal laws were calibrated from)."""
     source: str
     """Path of the file read."""
+    causal_path: Path = None
+    """Where the causal damping laws are (or would be) stored."""
 
     @property
     def ms(self):
@@ -168,8 +170,10 @@ def _get(tbl, key, path):
         raise ParameterError(f"parameter file: missing '{path}{key}'") from None
 
 
-def load_parameters(path=None):
+def load_parameters(path=None, causal=True):
     """Read a parameter file (TOML); ``None`` reads the default set in ``models/``.
+
+    ``causal=False`` ignores the causal damping file (to recalibrate a stale one).
 
     Raises :class:`ParameterError` naming the offending key for a missing file, a
     missing key or a value out of range.
@@ -200,22 +204,20 @@ def load_parameters(path=None):
         return LayerDamping(float(_get(tbl, "eta", f"damping.{name}.")),
                             float(tbl.get("f_viscous", 100.0)))
 
-    causal, base_digest = {}, _digest(data)
+    laws, base_digest = {}, _digest(data)
     cfile = data.get("damping", {}).get("causal_file")
-    cdata = None
-    if cfile and (path.parent / cfile).exists():
-        cpath = path.parent / cfile
+    cpath = path.parent / cfile if cfile else None
+    if causal and cpath is not None and cpath.exists():
         try:
             cdata = json.loads(cpath.read_text())
             for name, entry in cdata["variants"].items():
-                causal[name] = (Maxwell(**entry["pad"]), Maxwell(**entry["ballast"]))
+                laws[name] = (Maxwell(**entry["pad"]), Maxwell(**entry["ballast"]))
         except (ValueError, KeyError, TypeError) as exc:
             raise ParameterError(f"causal damping file {cpath} is malformed: {exc}") from None
         if cdata.get("parameter_digest") != base_digest:
             raise ParameterError(
                 f"causal damping file {cpath} was calibrated for another parameter set "
                 "(digest differs); rerun 'railtrack calibrate-causal --write'")
-    wheel = _get(data, "wheel", "")
     from_contact = _get(data, "contact", "")
     n_samples = int(_get(_get(data, "fit", ""), "samples", "fit."))
     require(n_samples >= 8, f"fit.samples must be an integer >= 8, got {n_samples}")
@@ -230,7 +232,7 @@ def load_parameters(path=None):
         soft=pad("soft"), stiff=pad("stiff"),
         ballast=HertzBallast(val("ballast", "C_H", "N/m^1.5")),
         q_max=val("fit", "q_max", "N"), n_samples=n_samples,
-        pad_damping=layer("pad"), ballast_damping=layer("ballast"), causal=causal,
+        pad_damping=layer("pad"), ballast_damping=layer("ballast"), causal=laws,
         wheel_mass=val("wheel", "mass", "kg"),
         contact_constant=_contact_constant(from_contact),
         eta_contact=eta_h,
@@ -238,8 +240,8 @@ def load_parameters(path=None):
         speed=val("operation", "speed_kmh", "km/h") / 3.6,
         roughness=dict(_get(data, "roughness", "")),
         digest=_digest({"file": data, "causal": {k: (a.to_dict(), b.to_dict())
-                                                  for k, (a, b) in causal.items()}}),
-        base_digest=base_digest, source=str(path),
+                                                  for k, (a, b) in laws.items()}}),
+        base_digest=base_digest, source=str(path), causal_path=cpath,
     )
 
 

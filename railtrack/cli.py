@@ -188,6 +188,33 @@ def cmd_calibrate_causal(args):
                               for k, v in doc["variants"].items()))
 
 
+def cmd_fit(args):
+    from .fits import fit_document, load_fit, make_fit, write_fit
+    from .track import PAD_NAMES
+    p = _params(args)
+    if not args.all and not args.pad:
+        raise ParameterError("fit: give --pad soft|medium|stiff or --all")
+    pads = PAD_NAMES if args.all else (args.pad,)
+    docs = {}
+    for pad in pads:
+        if args.write or args.refit:
+            fit, eq = make_fit(p, pad)
+            docs[pad] = fit_document(p, pad, fit, eq)
+            if args.write:
+                log(f"wrote {write_fit(p, pad, docs[pad])}")
+        else:
+            docs[pad] = load_fit(p, pad)
+    keys = ("A", "B", "C", "D", "order", "band", "max_rel_error_6_700", "max_rel_error_band",
+            "passive", "poles", "passivity_margin", "static_rel_error", "static_deflection",
+            "static_load", "parameter_digest")
+    out = {k: {key: d[key] for key in keys} for k, d in docs.items()}
+    text = "\n".join(f"{k}: order {d['order']}, max rel error {d['max_rel_error_6_700'] * 100:.3f} % "
+                     f"(6-700 Hz), {d['max_rel_error_band'] * 100:.3f} % (band {d['band']} Hz), "
+                     f"passive {d['passive']} (margin {d['passivity_margin']:.3g})"
+                     for k, d in out.items())
+    emit(args, out[pads[0]] if len(pads) == 1 else out, text)
+
+
 def cmd_figures(args):
     from .plots import paper_figures
     p = _params(args)
@@ -247,6 +274,12 @@ def build_parser():
     c = command("calibrate-causal", cmd_calibrate_causal,
                 "Fit the causal damping laws of each pad variant to the hysteretic model.")
     c.add_argument("--write", action="store_true", help="write models/causal.json")
+    c = command("fit", cmd_fit, "State-space fit of the causal rail receptance (stored in "
+                "models/fits; a stale fit is an error).")
+    c.add_argument("--pad", choices=("soft", "medium", "stiff"), help="rail-pad characteristic")
+    c.add_argument("--all", action="store_true", help="all three pads")
+    c.add_argument("--write", action="store_true", help="refit and write models/fits/*.json")
+    c.add_argument("--refit", action="store_true", help="refit now, without writing")
     c = command("figures", cmd_figures, "PNG plots reproducing the paper's figures 5-18.")
     c.add_argument("--out", default="results/figures", help="output folder")
     return parser
@@ -260,6 +293,9 @@ def main(argv=None):
     except RailtrackError as exc:
         print(f"railtrack: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # output piped into a pager or head that closed early
+        sys.stderr.close()
+        return 0
     except KeyboardInterrupt:
         print("railtrack: interrupted", file=sys.stderr)
         return 130

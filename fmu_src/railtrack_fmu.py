@@ -1,0 +1,199 @@
+"""RailTrack: the track under one wheel as an FMI 2.0 co-simulation slave (PythonFMU).
+
+Input ``contact_force`` (N, total compressive wheel-rail force); outputs
+``rail_displacement`` (m, total: static deflection plus the dynamic part, positive
+downward) and ``rail_velocity`` (m/s). The dynamic rail displacement is the state-space
+fit of the causal rail receptance of the chosen pad, linearised about the static load,
+stepped exactly by zero-order hold for the step asked for.
+
+Self-contained at run time: needs numpy only; the fits travel in the FMU's resources
+(``railtrack_fits/*.json``, written by ``build_fmu.py``). It never imports railtrack.
+
+Bad input (non-finite force, a step size <= 0, a step that does not start where the
+previous one ended, an unknown pad, a static load other than the fits') refuses the
+step: pythonfmu reports a refused step as fmi2Discard, with the reason logged at
+status error.
+"""
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
+from pythonfmu.enums import Fmi2Initial, Fmi2Status
+
+PADS = ("soft", "medium", "stiff")
+FIT_FOLDER = "railtrack_fits"
+CACHE_SIZE = 32  # step sizes whose (Φ, Γ) are kept
+
+
+class _Track:
+    """One embedded fit: modal data for exact ZOH stepping with numpy only."""
+
+    def __init__(self, doc):
+        self.A = np.asarray(doc["A"], dtype=float)
+        self.B = np.asarray(doc["B"], dtype=float).reshape(-1)
+        self.C = np.asarray(doc["C"], dtype=float).reshape(-1)
+        self.CA = self.C @ self.A
+        self.CB = float(self.C @ self.B)
+        self.static_load = float(doc["static_load"])
+        self.w0 = float(doc["static_deflection"])
+        self.band = tuple(float(b) for b in doc["band"])
+        self.order = int(doc["order"])
+        self.damping = str(doc["damping"])
+        lam, V = np.linalg.eig(self.A)
+        self._lam, self._V = lam, V
+        self._Vinv = np.linalg.inv(V)
+        self._VinvB = self._Vinv @ self.B
+
+    def zoh(self, h):
+        """Exact ``(Φ, Γ)``: ``Φ = V e^{Λh} V⁻¹``, ``Γ = V Λ⁻¹(e^{Λh} - 1) V⁻¹ B``."""
+        e = np.exp(self._lam * h)
+        Phi = ((self._V * e) @ self._Vinv).real
+        Gam = (self._V @ ((e - 1) / self._lam * self._VinvB)).real
+        return np.ascontiguousarray(Phi), Gam
+
+
+class RailTrack(Fmi2Slave):
+    author = "railtrack"
+    description = ("Track under one wheel: UIC 60 rail on a nonhomogeneous two-layer "
+                   "foundation (rail pad, sleeper mass, ballast), linearised about the static "
+                   "wheel load; causal-damping state-space fit of the rail receptance.")
+    license = "MIT"
+    version = "0.1.0"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        folder = Path(self.resources or ".") / FIT_FOLDER
+        self._tracks = {p: _Track(json.loads((folder / f"{p}.json").read_text())) for p in PADS}
+        medium = self._tracks["medium"]
+        self.pad = "medium"
+        self.static_load = medium.static_load
+        self.contact_force = medium.static_load
+        self.rail_displacement = medium.w0
+        self.rail_velocity = 0.0
+        self.static_deflection = medium.w0
+        self.fit_band_low, self.fit_band_high = medium.band
+        self.fit_order = medium.order
+        self.damping_law = medium.damping
+        self._time = 0.0
+        self._x = np.zeros(medium.order)
+        self._active = None
+        self._cache = {}
+
+        fixed, calc = Fmi2Variability.fixed, Fmi2Causality.calculatedParameter
+        self.register_variable(Real("contact_force", causality=Fmi2Causality.input,
+                                    variability=Fmi2Variability.continuous,
+                                    description="total compressive wheel-rail contact force [N]"))
+        self.register_variable(Real("rail_displacement", causality=Fmi2Causality.output,
+                                    variability=Fmi2Variability.continuous,
+                                    initial=Fmi2Initial.calculated,
+                                    description="total rail displacement at the contact, "
+                                                "static + dynamic, positive downward [m]"))
+        self.register_variable(Real("rail_velocity", causality=Fmi2Causality.output,
+                                    variability=Fmi2Variability.continuous,
+                                    initial=Fmi2Initial.calculated,
+                                    description="rail velocity at the contact, positive "
+                                                "downward [m/s]"))
+        self.register_variable(String("pad", causality=Fmi2Causality.parameter,
+                                      variability=fixed,
+                                      description="rail-pad characteristic: soft, medium or stiff"))
+        self.register_variable(Real("static_load", causality=Fmi2Causality.parameter,
+                                    variability=fixed,
+                                    description="static wheel load the fits were made for [N]"))
+        self.register_variable(Real("static_deflection", causality=calc, variability=fixed,
+                                    initial=Fmi2Initial.calculated,
+                                    description="static rail deflection under static_load [m]"))
+        self.register_variable(Real("fit_band_low", causality=calc, variability=fixed,
+                                    initial=Fmi2Initial.calculated,
+                                    description="lower end of the fitted band [Hz]"))
+        self.register_variable(Real("fit_band_high", causality=calc, variability=fixed,
+                                    initial=Fmi2Initial.calculated,
+                                    description="upper end of the fitted band [Hz]"))
+        self.register_variable(Integer("fit_order", causality=calc, variability=fixed,
+                                       initial=Fmi2Initial.calculated,
+                                       description="order of the state-space fit"))
+        self.register_variable(String("damping_law", causality=calc, variability=fixed,
+                                      initial=Fmi2Initial.calculated,
+                                      description="damping law of the fitted track"))
+
+    # --- set-up ----------------------------------------------------------------------------
+
+    def _select(self):
+        """Activate the chosen pad's fit; returns an error message or None."""
+        if self.pad not in self._tracks:
+            return f"unknown pad {self.pad!r}; allowed: soft, medium, stiff"
+        track = self._tracks[self.pad]
+        if not math.isclose(self.static_load, track.static_load, rel_tol=1e-9):
+            return (f"static_load = {self.static_load!r} N, but the fits were made for "
+                    f"{track.static_load!r} N; rebuild the FMU for another load")
+        if self._active is not track:
+            self._active, self._cache = track, {}
+            self._x = np.zeros(track.order)
+            self.static_deflection = track.w0
+            self.fit_band_low, self.fit_band_high = track.band
+            self.fit_order = track.order
+            self.damping_law = track.damping
+            self.rail_displacement, self.rail_velocity = track.w0, 0.0
+        return None
+
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        self._time = float(start_time)
+
+    def exit_initialization_mode(self):
+        error = self._select()
+        if error:
+            self.log(error, Fmi2Status.error)
+
+    # --- stepping --------------------------------------------------------------------------
+
+    def _refuse(self, reason):
+        self.log(reason, Fmi2Status.error)
+        return False
+
+    def do_step(self, current_time, step_size):
+        error = self._select()
+        if error:
+            return self._refuse(error)
+        h, F = float(step_size), float(self.contact_force)
+        if not (h > 0 and math.isfinite(h)):
+            return self._refuse(f"step size must be finite and > 0 s, got {step_size!r}")
+        tol = 1e-9 * max(1.0, abs(self._time))
+        if current_time < self._time - tol:
+            return self._refuse(f"step from t = {current_time!r} s would go backwards "
+                                f"(communication time is {self._time!r} s)")
+        if current_time > self._time + tol:
+            return self._refuse(f"step starts at t = {current_time!r} s, but the previous one "
+                                f"ended at {self._time!r} s")
+        if not math.isfinite(F):
+            return self._refuse(f"contact_force must be finite, got {F!r}")
+        track = self._active
+        pair = self._cache.get(h)
+        if pair is None:
+            if len(self._cache) >= CACHE_SIZE:
+                self._cache.clear()
+            pair = self._cache[h] = track.zoh(h)
+        dF = F - track.static_load
+        x = pair[0] @ self._x + pair[1] * dF
+        self._x = x
+        self.rail_displacement = track.w0 + float(track.C @ x)
+        self.rail_velocity = float(track.CA @ x) + track.CB * dF
+        self._time = current_time + h
+        return True
+
+    # --- FMU state: the state vector is not a registered variable ---------------------------
+
+    def _get_fmu_state(self):
+        return {"pad": self.pad, "static_load": self.static_load,
+                "contact_force": self.contact_force, "time": self._time,
+                "x": [float(v) for v in self._x],
+                "rail_displacement": self.rail_displacement, "rail_velocity": self.rail_velocity}
+
+    def _set_fmu_state(self, state):
+        self.pad, self.static_load = state["pad"], state["static_load"]
+        self._select()
+        self.contact_force = state["contact_force"]
+        self._time = state["time"]
+        self._x = np.asarray(state["x"], dtype=float)
+        self.rail_displacement = state["rail_displacement"]
+        self.rail_velocity = state["rail_velocity"]

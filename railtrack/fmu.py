@@ -1,0 +1,93 @@
+"""Building the track FMU (``RailTrack.fmu``) from ``fmu_src/`` and the precomputed fits.
+
+PythonFMU writes the archive; two repairs of its model description follow so that
+``fmpy validate`` accepts it: ``ModelStructure/InitialUnknowns`` lists every output and
+calculated parameter with ``initial="calculated"`` (PythonFMU leaves it empty), and the
+Real variables carry their units (PythonFMU has no unit attribute).
+"""
+import json
+import shutil
+import tempfile
+import zipfile
+from pathlib import Path
+from xml.dom.minidom import parseString
+from xml.etree import ElementTree as ET
+
+from .errors import RailtrackError
+from .fits import load_fit
+from .track import PAD_NAMES, load_parameters
+
+__all__ = ["FMU_NAME", "SLAVE_SOURCE", "DEFAULT_OUT", "build_fmu"]
+
+ROOT = Path(__file__).resolve().parent.parent
+SLAVE_SOURCE = ROOT / "fmu_src" / "railtrack_fmu.py"
+DEFAULT_OUT = ROOT / "fmu_build"
+FMU_NAME = "RailTrack.fmu"
+UNITS = {"contact_force": "N", "rail_displacement": "m", "rail_velocity": "m/s",
+         "static_load": "N", "static_deflection": "m", "fit_band_low": "Hz",
+         "fit_band_high": "Hz"}
+BASE_UNITS = {"N": {"kg": "1", "m": "1", "s": "-2"}, "m": {"m": "1"},
+              "m/s": {"m": "1", "s": "-1"}, "Hz": {"s": "-1"}}
+
+
+def _fix_model_description(xml_bytes):
+    root = ET.fromstring(xml_bytes)
+    units = ET.Element("UnitDefinitions")
+    for name, base in BASE_UNITS.items():
+        ET.SubElement(ET.SubElement(units, "Unit", name=name), "BaseUnit", base)
+    # schema order: CoSimulation, UnitDefinitions, TypeDefinitions, LogCategories, ...
+    root.insert(list(root).index(root.find("CoSimulation")) + 1, units)
+    initial = []
+    for i, sv in enumerate(root.find("ModelVariables"), start=1):
+        real = sv.find("Real")
+        if real is not None and sv.get("name") in UNITS:
+            real.set("unit", UNITS[sv.get("name")])
+        if sv.get("initial") == "calculated" or (sv.get("causality") == "output"
+                                                  and sv.get("initial") is None):
+            initial.append(i)
+    structure = root.find("ModelStructure")
+    for old in structure.findall("InitialUnknowns"):
+        structure.remove(old)
+    if initial:
+        node = ET.SubElement(structure, "InitialUnknowns")
+        for i in initial:
+            ET.SubElement(node, "Unknown", index=str(i), dependencies="")
+    return parseString(ET.tostring(root, "UTF-8")).toprettyxml(encoding="UTF-8")
+
+
+def build_fmu(out=DEFAULT_OUT, params_path=None):
+    """Build ``out/RailTrack.fmu``; returns its path.
+
+    The fits are read (and checked for staleness) from the parameter set; the FMU is
+    assembled in a temporary folder and moved into place only when complete.
+    """
+    from pythonfmu import FmuBuilder
+
+    params = load_parameters(params_path)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="railtrack_fmu_") as tmp:
+        tmp = Path(tmp)
+        fits = tmp / "railtrack_fits"
+        fits.mkdir()
+        for pad in PAD_NAMES:
+            (fits / f"{pad}.json").write_text(json.dumps(load_fit(params, pad)))
+        raw = tmp / "raw" / FMU_NAME
+        try:
+            FmuBuilder.build_FMU(SLAVE_SOURCE, dest=raw, project_files=[fits],
+                                 needsExecutionTool="true",
+                                 canHandleVariableCommunicationStepSize="true",
+                                 canGetAndSetFMUstate="true", canSerializeFMUstate="true")
+        except Exception as exc:  # PythonFMU reports build problems with plain exceptions
+            raise RailtrackError(f"building the FMU failed: {exc}") from None
+        final = tmp / FMU_NAME
+        with zipfile.ZipFile(raw) as src, zipfile.ZipFile(final, "w", zipfile.ZIP_DEFLATED) as dst:
+            for item in src.infolist():
+                data = src.read(item.filename)
+                if item.filename == "modelDescription.xml":
+                    data = _fix_model_description(data)
+                dst.writestr(item, data)
+        target = out / FMU_NAME
+        shutil.move(str(final), str(target.with_suffix(".fmu.tmp")))
+        target.with_suffix(".fmu.tmp").replace(target)
+    return target

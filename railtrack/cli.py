@@ -215,6 +215,176 @@ def cmd_fit(args):
     emit(args, out[pads[0]] if len(pads) == 1 else out, text)
 
 
+def _progress_bar(args, total, desc):
+    """A tqdm bar on a terminal (stderr), none under --json or when not a TTY."""
+    if args.json or not sys.stderr.isatty():
+        return None, lambda: None
+    from tqdm import tqdm
+    bar = tqdm(total=total, desc=desc, unit="step", file=sys.stderr, mininterval=0.5)
+    state = {"done": 0}
+
+    def update(k):
+        bar.update(k - state["done"])
+        state["done"] = k
+
+    return update, bar.close
+
+
+def _roughness(args, p, speed):
+    from .excitation import Defect, harmonic_roughness, random_roughness, wheel_flat_depth
+    from .roughness import psd_from_spec
+    if args.roughness == "harmonic":
+        if (args.frequency is None) == (args.wavelength is None):
+            raise ParameterError("harmonic roughness needs exactly one of --frequency HZ "
+                                 "or --wavelength M")
+        f = args.frequency if args.frequency is not None else \
+            speed / _positive_opt("--wavelength", args.wavelength, "m")
+        return harmonic_roughness(1e-6 if args.amplitude is None else args.amplitude, f), \
+            {"frequency": f}
+    if args.roughness == "random":
+        r = random_roughness(psd_from_spec(p.roughness), speed, args.duration, 20.0, 1000.0,
+                             args.seed)
+        return r, {"harmonics": int(r.f.size), "band_hz": [20.0, 1000.0], "seed": args.seed}
+    length = _positive_opt("--length", args.length, "m")
+    depth = args.depth if args.depth is not None else (
+        wheel_flat_depth(length, p.wheel_radius) if args.defect == "flat" else 2e-4)
+    return Defect(args.defect, depth, length, speed, wheel_radius=p.wheel_radius), \
+        {"defect": args.defect, "depth": depth, "length": length}
+
+
+def _positive_opt(name, value, unit):
+    if value is None or not (np.isfinite(value) and value > 0):
+        raise ParameterError(f"{name} must be finite and > 0 {unit}, got {value}")
+    return float(value)
+
+
+def _write_atomic(path, write):
+    """Write ``path`` through ``path.tmp`` so that no truncated file is ever left."""
+    from pathlib import Path
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    try:
+        write(tmp)
+        tmp.replace(path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def cmd_simulate(args):
+    from pathlib import Path
+    from .cosim import InProcessTrack, TrackFMU, ensure_fmu, simulate
+    p = _params(args)
+    speed = _speed(args, p)
+    out = Path(args.out)
+    if out.suffix != ".csv":
+        raise ParameterError(f"--out must name a .csv file, got {args.out}")
+    if not out.parent.exists():
+        raise ParameterError(f"--out folder {out.parent} does not exist")
+    rough, rmeta = _roughness(args, p, speed)
+    track = InProcessTrack(p, args.pad) if args.in_process else \
+        TrackFMU(ensure_fmu(p, args.fmu, log), args.pad)
+    n = int(round(_positive_opt("--duration", args.duration, "s") /
+                  _positive_opt("--step", args.step, "s")))
+    update, close = _progress_bar(args, n, "simulate")
+    try:
+        run = simulate(track, p, rough, args.duration, args.step, args.scheme, update)
+    finally:
+        close()
+        track.close()
+    cols = run.columns()
+    meta = {"command": "simulate", "pad": args.pad, "roughness": args.roughness,
+            "amplitude": args.amplitude, "speed": speed, "duration": run.meta["duration"],
+            "step": args.step, "scheme": args.scheme, "track": "in-process" if args.in_process
+            else "FMU", "parameter_set": p.source, "parameter_digest": p.digest,
+            "columns": {"time": "s", "contact_force": "N (held over [t, t+step])",
+                        "wheel_displacement": "m, total, downward",
+                        "rail_displacement": "m, total, downward", "roughness": "m",
+                        "contact_lost": "0/1", "wheel_velocity": "m/s", "rail_velocity": "m/s"},
+            **rmeta, **run.meta}
+    data = np.column_stack([cols[k] for k in cols])
+    _write_atomic(out.with_suffix(".json"), lambda t: t.write_text(json.dumps(meta, indent=1)))
+    _write_atomic(out, lambda t: np.savetxt(t, data, delimiter=",", header=",".join(cols),
+                                            comments="", fmt="%.12g"))
+    summary = {"duration": run.meta["duration"], "steps": run.meta["steps"],
+               "wall_time": run.wall_time, "max_contact_force": float(run.contact_force.max()),
+               "min_contact_force": float(run.contact_force.min()),
+               "contact_lost": bool(run.contact_lost.any()), "out": str(out),
+               "metadata": str(out.with_suffix(".json"))}
+    emit(args, summary, "\n".join(f"{k}: {v}" for k, v in summary.items()))
+
+
+def _compare(args, out):
+    """Run a comparison, write its plots and JSON table into ``out``; returns (cmp, doc)."""
+    from pathlib import Path
+    from .compare import compare_random
+    from .plots import plot_comparison, plot_time_series
+    p = _params(args)
+    speed = _speed(args, p)
+    n = int(round((args.window + args.settle) / args.step))
+    update, close = _progress_bar(args, n, f"compare {args.pad}")
+    try:
+        cmp = compare_random(p, args.pad, speed, args.window, args.settle, args.step, args.seed,
+                             args.fmu, progress=update)
+    finally:
+        close()
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    files = [plot_comparison(cmp, out / f"compare_{args.pad}.png"),
+             plot_time_series(cmp.run, out / f"time_series_{args.pad}.png")]
+    doc = cmp.to_dict()
+    doc["files"] = [str(f) for f in files]
+    _write_atomic(out / f"compare_{args.pad}.json",
+                  lambda t: t.write_text(json.dumps(doc, indent=1)))
+    return cmp, doc
+
+
+def cmd_compare(args):
+    cmp, doc = _compare(args, args.out or "results")
+    emit(args, doc, cmp.table() + f"\nmax |time - frequency domain| (31.5-630 Hz): "
+         f"{cmp.max_abs_db():.3f} dB\nwrote {', '.join(doc['files'])}")
+
+
+def cmd_demo(args):
+    import time as _time
+    from pathlib import Path
+    from .cosim import ensure_fmu
+    from .fmu import build_fmu
+    from .plots import plot_pad_ratios
+    t0 = _time.perf_counter()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    p = _params(args)
+    log(f"building the FMU into {out / 'fmu'}")
+    args.fmu = str(build_fmu(out / "fmu", args.params))
+    ensure_fmu(p, args.fmu)
+    args.pad, args.speed = "medium", 160.0
+    args.window, args.settle, args.step, args.seed = 4.0, 0.5, 1e-5, 0
+    cmp, doc = _compare(args, out)
+    ratio_png = plot_pad_ratios(p, out / "pad_ratios.png")
+    worst = cmp.max_abs_db()
+    report = out / "report.md"
+    lines = [
+        "# railtrack demo", "",
+        f"Medium pad, {cmp.meta['speed'] * 3.6:.0f} km/h, random roughness "
+        f"({cmp.meta['harmonics']} harmonics, seed {cmp.meta['seed']}), step "
+        f"{cmp.meta['step']} s, {cmp.meta['window']} s analysed after {cmp.meta['settle']} s.",
+        f"Track: RailTrack.fmu (state-space fit of the causal receptance) through fmpy; "
+        f"rigid wheel, nonlinear Hertz contact.", "",
+        f"Largest band difference time domain vs frequency domain (causal), 31.5-630 Hz: "
+        f"**{worst:.3f} dB** (check: <= 1 dB: {'pass' if worst <= 1 else 'FAIL'}).",
+        f"Stepping loop: {cmp.run.wall_time:.1f} s wall for {cmp.run.meta['duration']:.1f} s "
+        f"simulated (real-time factor {cmp.run.meta['duration'] / cmp.run.wall_time:.2f}).", "",
+        "```", cmp.table(), "```", "",
+        "Plots: compare_medium.png (band spectra), time_series_medium.png, pad_ratios.png.",
+    ]
+    report.write_text("\n".join(lines) + "\n")
+    summary = {"report": str(report), "max_abs_difference_db": worst,
+               "files": [str(report), str(ratio_png)] + doc["files"],
+               "total_time": _time.perf_counter() - t0}
+    emit(args, summary, "\n".join(lines[:8]) + f"\nreport: {report}")
+    return 0 if worst <= 1 else 1
+
+
 def cmd_figures(args):
     from .plots import paper_figures
     p = _params(args)
@@ -280,6 +450,43 @@ def build_parser():
     c.add_argument("--all", action="store_true", help="all three pads")
     c.add_argument("--write", action="store_true", help="refit and write models/fits/*.json")
     c.add_argument("--refit", action="store_true", help="refit now, without writing")
+    c = command("simulate", cmd_simulate, "Coupled time-domain run: track FMU, rigid wheel, "
+                "Hertz contact; writes a CSV and a JSON sidecar.", pad=True)
+    c.add_argument("--roughness", required=True, choices=("harmonic", "random", "defect"))
+    c.add_argument("--amplitude", type=float, help="harmonic roughness peak amplitude, m "
+                   "(default 1e-6)")
+    g = c.add_mutually_exclusive_group()
+    g.add_argument("--frequency", type=float, help="harmonic roughness frequency, Hz")
+    g.add_argument("--wavelength", type=float, help="harmonic roughness wavelength, m")
+    c.add_argument("--speed", type=float, help="running speed, km/h (default parameter set)")
+    c.add_argument("--seed", type=int, default=0, help="random roughness seed")
+    c.add_argument("--defect", choices=("flat", "dip"), default="flat", help="defect kind")
+    c.add_argument("--depth", type=float, help="defect depth, m (flat: from its length)")
+    c.add_argument("--length", type=float, default=0.05, help="defect length, m")
+    c.add_argument("--duration", type=float, required=True, help="simulated time, s")
+    c.add_argument("--step", type=float, required=True, help="communication step, s")
+    c.add_argument("--scheme", choices=("midpoint", "explicit"), default="midpoint",
+                   help="contact-force prediction (default midpoint, second order)")
+    c.add_argument("--out", required=True, help="CSV file (a FILE.json sidecar is written)")
+    c.add_argument("--fmu", help="FMU to use (default fmu_build/RailTrack.fmu, built if needed)")
+    c.add_argument("--in-process", action="store_true",
+                   help="step the fitted model in-process instead of through the FMU")
+
+    def comparison_options(c):
+        c.add_argument("--speed", type=float, help="running speed, km/h (default 160)")
+        c.add_argument("--window", type=float, default=4.0, help="analysed time, s")
+        c.add_argument("--settle", type=float, default=0.5, help="discarded transient, s")
+        c.add_argument("--step", type=float, default=1e-5, help="communication step, s")
+        c.add_argument("--seed", type=int, default=0, help="random roughness seed")
+        c.add_argument("--fmu", help="FMU to use (default fmu_build/RailTrack.fmu)")
+
+    c = command("compare", cmd_compare, "Random roughness in the time domain against the "
+                "frequency domain, per 1/3-octave band; writes plots.", pad=True)
+    comparison_options(c)
+    c.add_argument("--out", help="folder for plots and the JSON table (default results)")
+    c = command("demo", cmd_demo, "The main job: build the FMU, compare time and frequency "
+                "domain for the medium pad at 160 km/h, write plots and a report.")
+    c.add_argument("--out", default="results", help="output folder (default results)")
     c = command("figures", cmd_figures, "PNG plots reproducing the paper's figures 5-18.")
     c.add_argument("--out", default="results/figures", help="output folder")
     return parser

@@ -9,7 +9,8 @@ from .interaction import track_frfs
 from .receptance import rail_receptance
 from .spectra import band_ratio_db, band_spectra
 
-__all__ = ["paper_figures", "new_figure", "save"]
+__all__ = ["paper_figures", "new_figure", "save", "band_axis", "plot_time_series",
+           "plot_comparison", "plot_pad_ratios"]
 
 PADS = ("soft", "medium", "stiff")
 COLOURS = {"soft": "tab:blue", "medium": "tab:green", "stiff": "tab:red", "ballast": "k"}
@@ -21,6 +22,16 @@ def new_figure(nrows=1, ncols=1, **kw):
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(nrows, ncols, figsize=kw.pop("figsize", (7, 4.5)), **kw)
     return fig, ax
+
+
+def band_axis(ax):
+    """Log frequency axis with nominal 1/3-octave labels, no crowded minor labels."""
+    from matplotlib.ticker import FixedLocator, NullFormatter
+    ticks = [10, 16, 31.5, 63, 125, 250, 500, 1000]
+    ax.set_xscale("log")
+    ax.xaxis.set_major_locator(FixedLocator(ticks))
+    ax.set_xticklabels([f"{t:g}" for t in ticks])
+    ax.xaxis.set_minor_formatter(NullFormatter())
 
 
 def save(fig, path):
@@ -140,8 +151,9 @@ def _fig_spectra(p, out):
         for name in PADS:
             a.semilogy(s[name].band_centre, getattr(s[name], k), "o-", ms=3,
                        color=COLOURS[name], label=name)
-        a.set(xscale="log", xlabel="1/3-octave band centre (Hz)", ylabel=f"rms {lab}",
+        a.set(xlabel="1/3-octave band centre (Hz)", ylabel=f"rms {lab}",
               title=f"{p.speed * 3.6:.0f} km/h (Fig. 17)")
+        band_axis(a)
         a.grid(alpha=0.3, which="both")
         a.legend(fontsize=8)
     files = [save(fig, out / "fig17_band_spectra.png")]
@@ -151,8 +163,9 @@ def _fig_spectra(p, out):
             a.plot(s[name].band_centre,
                    band_ratio_db(getattr(s[name], k), getattr(s["medium"], k)), "o-", ms=3,
                    color=COLOURS[name], label=f"{name} / medium")
-        a.set(xscale="log", xlabel="1/3-octave band centre (Hz)", ylabel="level ratio (dB)",
+        a.set(xlabel="1/3-octave band centre (Hz)", ylabel="level ratio (dB)",
               title=f"{lab.split(' (')[0]} (Fig. 18)")
+        band_axis(a)
         a.axhline(0, color="k", lw=0.5)
         a.grid(alpha=0.3, which="both")
         a.legend(fontsize=8)
@@ -171,3 +184,57 @@ def paper_figures(p, out, progress=None):
         if progress:
             progress(f"wrote {', '.join(f.name for f in files[-1:])}")
     return files
+
+
+def plot_time_series(run, path, t_max=0.2):
+    """Contact force and wheel/rail displacements of a run (first ``t_max`` s)."""
+    k = run.time <= t_max
+    fig, ax = new_figure(2, 1, figsize=(9, 6), sharex=True)
+    ax[0].plot(run.time[k], run.contact_force[k] / 1e3, lw=0.8)
+    ax[0].set(ylabel="contact force (kN)", title="Coupled time-domain run (FMU track)")
+    ax[1].plot(run.time[k], run.wheel_displacement[k] * 1e3, lw=0.8, label="wheel")
+    ax[1].plot(run.time[k], run.rail_displacement[k] * 1e3, lw=0.8, label="rail")
+    ax[1].set(xlabel="time (s)", ylabel="displacement, total (mm)")
+    ax[1].legend()
+    for a in ax:
+        a.grid(alpha=0.3)
+    return save(fig, path)
+
+
+def plot_comparison(cmp, path):
+    """Band rms, time domain against frequency domain (causal and hysteretic)."""
+    from .compare import QUANTITIES
+    units = {"contact_force_rms": "N", "wheel_velocity_rms": "m/s", "rail_velocity_rms": "m/s"}
+    fig, ax = new_figure(1, 3, figsize=(14, 4.2))
+    for a, q in zip(ax, QUANTITIES):
+        c = cmp.band_centre
+        a.semilogy(c, cmp.time_domain[q], "o", label="time domain (FMU)")
+        a.semilogy(c, cmp.causal[q], "-", label="frequency domain, causal")
+        a.semilogy(c, cmp.hysteretic[q], "--", label="frequency domain, hysteretic")
+        a.set(xlabel="1/3-octave band centre (Hz)",
+              ylabel=f"rms ({units[q]})", title=q.replace("_rms", "").replace("_", " "))
+        band_axis(a)
+        a.grid(alpha=0.3, which="both")
+        a.legend(fontsize=8)
+    return save(fig, path)
+
+
+def plot_pad_ratios(p, path, damping=("causal", "hysteretic")):
+    """Band-level ratios soft/medium and stiff/medium (frequency domain), dB."""
+    keys = ("wheel_velocity_rms", "rail_velocity_rms", "contact_force_rms")
+    fig, ax = new_figure(1, 3, figsize=(14, 4.2))
+    for law, ls in zip(damping, ("-", "--")):
+        s = {name: band_spectra(p, name, law) for name in PADS}
+        for a, k in zip(ax, keys):
+            for name in ("soft", "stiff"):
+                a.plot(s[name].band_centre, band_ratio_db(getattr(s[name], k),
+                                                          getattr(s["medium"], k)),
+                       ls, color=COLOURS[name], label=f"{name}/medium, {law}")
+    for a, k in zip(ax, keys):
+        a.set(xlabel="1/3-octave band centre (Hz)", ylabel="level ratio (dB)",
+              title=k.replace("_rms", "").replace("_", " "))
+        band_axis(a)
+        a.axhline(0, color="k", lw=0.5)
+        a.grid(alpha=0.3, which="both")
+        a.legend(fontsize=7)
+    return save(fig, path)

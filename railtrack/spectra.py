@@ -18,13 +18,16 @@ G = 10 ** 0.3  # base-10 octave ratio (IEC 61260-1)
 
 
 def third_octave_bands(f_lo=10.0, f_hi=1000.0):
-    """Exact midband frequencies and band edges (Hz) of the bands covering [f_lo, f_hi].
+    """Exact midband frequencies and band edges (Hz) of the bands from f_lo to f_hi.
 
+    ``f_lo`` and ``f_hi`` may be nominal centres (31.5, 630, ...): a band counts when its
+    exact centre is within 2 % of the range (nominal and exact differ by < 1 %).
     Returns ``(centre, lower, upper)``, each shape (nb,); ``centre = 1000 G^(x/3)``.
     """
     require(0 < f_lo <= f_hi, f"band range must satisfy 0 < f_lo <= f_hi, got {f_lo}, {f_hi}")
-    x = np.arange(np.ceil(10 * np.log10(f_lo / 1000) - 1e-9),
-                  np.floor(10 * np.log10(f_hi / 1000) + 1e-9) + 1)
+    tol = 10 * np.log10(1.02)
+    x = np.arange(np.ceil(10 * np.log10(f_lo / 1000) - tol),
+                  np.floor(10 * np.log10(f_hi / 1000) + tol) + 1)
     centre = 1000 * G ** (x / 3)
     return centre, centre * G ** (-1 / 6), centre * G ** (1 / 6)
 

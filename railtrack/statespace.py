@@ -173,7 +173,7 @@ class Passivity:
     violations: list = field(default_factory=list)
     """``(ω_lo, ω_hi)`` bands with ``Re Y < 0``; ``ω_hi`` may be ``inf``."""
     margin: float = 0.0
-    """``min_ω Re Y(iω) / max_ω |Y(iω)|`` over a dense grid and the crossings."""
+    """``min Re Y(iω) / |Y(iω)|`` over the margin band: the smallest loss angle's sine."""
 
 
 def _mobility_parts(ss):
@@ -186,8 +186,12 @@ def _re_mobility(ss, omega):
     return (-omega * ss(1j * omega).imag)
 
 
-def passivity(ss, f_max=1e5):
-    """Exact passivity check of ``Y(s) = s α(s)``; see the module docstring."""
+def passivity(ss, f_max=1e5, margin_band=(1.0, 5000.0)):
+    """Exact passivity check of ``Y(s) = s α(s)``; see the module docstring.
+
+    ``margin_band`` (Hz) is where the relative margin ``Re Y/|Y|`` is reported (at
+    ω → 0 it vanishes for any track with a static stiffness).
+    """
     A, B, Cy, Dy = _mobility_parts(ss)
     n = A.shape[0]
     # Φ(s) = Y(s) + Y(-s): A_Φ = diag(A, -Aᵀ), B_Φ = [B; -Cyᵀ], C_Φ = [Cy, Bᵀ], D_Φ = 2Dy
@@ -208,9 +212,8 @@ def passivity(ss, f_max=1e5):
         mid = (lo + hi) / 2 if np.isfinite(hi) else max(2 * lo, 2 * np.pi * f_max)
         if mid > 0 and _re_mobility(ss, np.array([mid]))[0] < 0:
             violations.append((lo, hi))
-    grid = np.concatenate([2 * np.pi * np.geomspace(1e-2, f_max, 4000), crossings])
-    ry = _re_mobility(ss, grid)
-    margin = float(ry.min() / np.max(np.abs(grid * ss(1j * grid))))
+    grid = 2 * np.pi * np.geomspace(*margin_band, 4000)
+    margin = float(np.min(_re_mobility(ss, grid) / np.abs(grid * ss(1j * grid))))
     if Dy < 0 and not any(np.isinf(v[1]) for v in violations):
         violations.append((edges[-2], np.inf))  # Re Y(i∞) = C B < 0
     return Passivity(not violations, crossings, violations, margin)

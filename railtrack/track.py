@@ -73,6 +73,8 @@ class TrackParameters:
     """Wheel (unsprung) mass, kg."""
     contact_constant: float
     """Hertz constant C_c of ``F = C_c δ^(3/2)``, N/m^1.5."""
+    wheel_radius: float
+    """Wheel rolling radius, m (contact geometry, wheel flats)."""
     eta_contact: float
     """Hysteretic loss factor of the contact (frequency domain, hysteretic law only)."""
     load: float
@@ -235,6 +237,7 @@ def load_parameters(path=None, causal=True):
         pad_damping=layer("pad"), ballast_damping=layer("ballast"), causal=laws,
         wheel_mass=val("wheel", "mass", "kg"),
         contact_constant=_contact_constant(from_contact),
+        wheel_radius=positive("contact.wheel_radius", from_contact.get("wheel_radius", 0.5), "m"),
         eta_contact=eta_h,
         load=val("operation", "load", "N"),
         speed=val("operation", "speed_kmh", "km/h") / 3.6,

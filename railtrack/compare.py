@@ -1,0 +1,105 @@
+"""Time domain against frequency domain: 1/3-octave band rms of a random-roughness run.
+
+The random roughness is periodic over the analysis window (:func:`random_roughness`),
+so the FFT of exactly one window after the transient has every component on a bin;
+band rms is the root of the summed bin mean squares. The frequency-domain reference is
+:func:`railtrack.spectra.band_spectra` with causal damping (the law the FMU's fit
+carries), the hysteretic result shown beside it.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+from .cosim import TrackFMU, ensure_fmu, simulate
+from .equilibrium import equilibrium_of
+from .excitation import random_roughness
+from .roughness import psd_from_spec
+from .spectra import band_ratio_db, band_spectra, third_octave_bands
+
+__all__ = ["QUANTITIES", "window_band_rms", "Comparison", "compare_random"]
+
+# band quantity → Run time series
+QUANTITIES = {"contact_force_rms": "contact_force", "wheel_velocity_rms": "wheel_velocity",
+              "rail_velocity_rms": "rail_velocity"}
+
+
+def window_band_rms(x, h, lower, upper):
+    """Band rms of samples ``x`` (step ``h``) in bands ``[lower, upper)`` Hz, by FFT."""
+    x = np.asarray(x, dtype=float)
+    n = x.size
+    X = np.fft.rfft(x - x.mean())
+    ms = 2 * np.abs(X) ** 2 / n ** 2  # mean square of each bin's cosine
+    f = np.fft.rfftfreq(n, h)
+    return np.array([np.sqrt(ms[(f >= lo) & (f < hi)].sum()) for lo, hi in zip(lower, upper)])
+
+
+@dataclass
+class Comparison:
+    """Band table of a random-roughness run and its frequency-domain references."""
+
+    band_centre: np.ndarray
+    time_domain: dict
+    causal: dict
+    hysteretic: dict
+    run: object
+    meta: dict
+
+    def difference_db(self, quantity):
+        """Time domain − causal frequency domain, dB."""
+        return band_ratio_db(self.time_domain[quantity], self.causal[quantity])
+
+    def max_abs_db(self, f_lo=31.5, f_hi=630.0):
+        sel = (self.band_centre > f_lo * 0.95) & (self.band_centre < f_hi * 1.05)
+        return max(float(np.abs(self.difference_db(q)[sel]).max()) for q in QUANTITIES)
+
+    def table(self):
+        head = (f"{'band Hz':>8s} | {'contact force N':^36s} | {'wheel velocity m/s':^36s} | "
+                f"{'rail velocity m/s':^36s}")
+        sub = f"{'':8s} | " + " | ".join([f"{'time':>9s} {'causal':>9s} {'dB':>6s} {'hyst':>9s}"] * 3)
+        rows = [head, sub]
+        for i, c in enumerate(self.band_centre):
+            cells = []
+            for q in QUANTITIES:
+                cells.append(f"{self.time_domain[q][i]:9.3e} {self.causal[q][i]:9.3e} "
+                             f"{self.difference_db(q)[i]:6.2f} {self.hysteretic[q][i]:9.3e}")
+            rows.append(f"{c:8.1f} | " + " | ".join(cells))
+        return "\n".join(rows)
+
+    def to_dict(self):
+        return {"band_centre": self.band_centre.tolist(),
+                "time_domain": {q: v.tolist() for q, v in self.time_domain.items()},
+                "frequency_domain_causal": {q: v.tolist() for q, v in self.causal.items()},
+                "frequency_domain_hysteretic": {q: v.tolist() for q, v in self.hysteretic.items()},
+                "difference_db": {q: self.difference_db(q).tolist() for q in QUANTITIES},
+                "max_abs_difference_db_31_5_630": self.max_abs_db(), **self.meta}
+
+
+def compare_random(params, pad="medium", speed=None, window=4.0, settle=0.5, step=1e-5,
+                   seed=0, fmu_path=None, progress=None, track=None):
+    """Random-roughness run through the FMU and its band comparison (bands 31.5–630 Hz).
+
+    ``track`` may replace the FMU (an :class:`~railtrack.cosim.InProcessTrack`).
+    """
+    speed = params.speed if speed is None else speed
+    rough = random_roughness(psd_from_spec(params.roughness), speed, window, 20.0, 1000.0, seed)
+    own = track is None
+    if own:
+        track = TrackFMU(ensure_fmu(params, fmu_path, progress), pad)
+    try:
+        run = simulate(track, params, rough, settle + window, step, progress=progress)
+    finally:
+        if own:
+            track.close()
+    centre, lower, upper = third_octave_bands(31.5, 630.0)
+    k0 = int(round(settle / step))
+    n = int(round(window / step))
+    td = {q: window_band_rms(getattr(run, a)[k0:k0 + n], step, lower, upper)
+          for q, a in QUANTITIES.items()}
+    eq = equilibrium_of(params, pad)
+    fd = {law: band_spectra(params, pad, law, speed, 31.5, 630.0, equilibrium=eq)
+          for law in ("causal", "hysteretic")}
+    meta = {"pad": pad, "speed": speed, "window": window, "settle": settle, "step": step,
+            "seed": seed, "harmonics": int(rough.f.size), "wall_time": run.wall_time}
+    return Comparison(centre, td, {q: getattr(fd["causal"], q) for q in QUANTITIES},
+                      {q: getattr(fd["hysteretic"], q) for q in QUANTITIES}, run, meta)
+

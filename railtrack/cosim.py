@@ -67,16 +67,25 @@ class TrackFMU:
         self._fmu.setString([vr["pad"]], [pad])
         self._fmu.enterInitializationMode()
         self._fmu.exitInitializationMode()
-        self._in = [vr["contact_force"]]
-        self._out = [vr["rail_displacement"], vr["rail_velocity"]]
         self.w0, self.static_load = self._fmu.getReal([vr["static_deflection"], vr["static_load"]])
-        self._set, self._do, self._get = self._fmu.setReal, self._fmu.doStep, self._fmu.getReal
+        # preallocated ctypes arrays: fmpy's list-based setReal/getReal build new ones per
+        # call, a third of the per-step cost; the status checks stay fmpy's
+        from fmpy.fmi2 import fmi2Real, fmi2True, fmi2ValueReference
+        self._vr_in = (fmi2ValueReference * 1)(vr["contact_force"])
+        self._val_in = (fmi2Real * 1)()
+        self._vr_out = (fmi2ValueReference * 2)(vr["rail_displacement"], vr["rail_velocity"])
+        self._val_out = (fmi2Real * 2)()
+        self._c, self._true = self._fmu.component, fmi2True
+        self._set, self._do, self._get = (self._fmu.fmi2SetReal, self._fmu.fmi2DoStep,
+                                          self._fmu.fmi2GetReal)
 
     def step(self, t, h, force):
         """Hold ``force`` (N) over ``[t, t + h]``; returns total rail displacement and velocity."""
-        self._set(self._in, [force])
-        self._do(t, h)
-        return self._get(self._out)
+        self._val_in[0] = force
+        self._set(self._c, self._vr_in, 1, self._val_in)
+        self._do(self._c, t, h, self._true)
+        self._get(self._c, self._vr_out, 2, self._val_out)
+        return self._val_out[0], self._val_out[1]
 
     def close(self):
         import shutil

@@ -19,19 +19,25 @@ __all__ = [
 ]
 
 
-def _invert_concave(deflection, compliance, u, q_upper):
-    """Load at which a concave, increasing ``deflection(Q)`` reaches ``u``.
+def _invert_increasing(deflection, compliance, u, q_upper):
+    """Load at which an increasing ``deflection(Q)`` reaches ``u`` (vectorised).
 
-    Newton from Q = 0 converges monotonically for a concave increasing function
-    (every tangent lies above the curve, so iterates never overshoot the root).
+    Newton from Q = 0, safeguarded by the bracket ``[0, q_upper(u)]`` (bisection
+    whenever a Newton step leaves it); for the concave curves of this module Newton
+    alone converges monotonically.
     """
     u = np.asarray(u, dtype=float)
+    lo, hi = np.zeros_like(u), np.asarray(q_upper(u), dtype=float) * np.ones_like(u)
     q = np.zeros_like(u)
     for _ in range(200):
-        step = (u - deflection(q)) / compliance(q)
-        q = np.minimum(q + step, q_upper(u))
-        if np.all(np.abs(step) <= 1e-13 * np.maximum(np.abs(q), 1.0)):
-            return q
+        r = deflection(q) - u
+        lo, hi = np.where(r < 0, q, lo), np.where(r > 0, q, hi)
+        step = -r / compliance(q)
+        qn = q + step
+        qn = np.where((qn > lo) & (qn < hi), qn, (lo + hi) / 2)
+        if np.all(np.abs(qn - q) <= 1e-13 * np.maximum(np.abs(qn), 1.0)):
+            return qn
+        q = qn
     raise RuntimeError("load inversion did not converge")  # unreachable for valid curves
 
 
@@ -69,36 +75,56 @@ class PadCurve:
 
     def load(self, u):
         """Load ``Q`` (N) at deflection ``u`` (m)."""
-        return _invert_concave(self.deflection, self.compliance, u, lambda u: self.K_r * u)
+        return _invert_increasing(self.deflection, self.compliance, u, lambda u: self.K_r * u)
 
 
 @dataclass(frozen=True)
 class MixedPad:
-    """Pad inside the tolerance band: ``u_t(Q) = (1 - t) u_soft(Q) + t u_stiff(Q)``.
+    """Pad inside the tolerance band: ``u(Q) = u_soft(Q) + θ(Q) (u_stiff(Q) - u_soft(Q))``.
 
-    ``t = 0`` is the soft limit, ``t = 1`` the stiff limit, ``t = 1/2`` the medium pad
-    (the mean of the limit deflections at equal load).
+    ``θ = t`` for a pad that sits at one place in the band: ``t = 0`` is the soft limit,
+    ``t = 1`` the stiff limit, ``t = 1/2`` the medium pad (the mean of the limit
+    deflections at equal load). With ``t_high`` the position drifts smoothly from ``t``
+    at no load to ``t_high`` at high load, ``θ(Q) = t + (t_high - t) tanh(Q/Q_s)``: the
+    elastic and the rigid part of a manufactured pad then vary independently.
     """
 
     soft: PadCurve
     stiff: PadCurve
     t: float
-    """Position in the band, 0 (soft) to 1 (stiff)."""
+    """Position in the band at no load, 0 (soft) to 1 (stiff)."""
     name: str = "pad"
+    t_high: float = None
+    """Position in the band at high load (default: ``t``)."""
+    Q_s: float = 1e4
+    """Load scale of the drift from ``t`` to ``t_high``, N."""
 
     def __post_init__(self):
-        require(np.isfinite(self.t) and 0.0 <= self.t <= 1.0,
-                f"{self.name}: band position t must be in [0, 1], got {self.t!r}")
+        for label, v in (("t", self.t), ("t_high", self.t if self.t_high is None else self.t_high)):
+            require(np.isfinite(v) and 0.0 <= v <= 1.0,
+                    f"{self.name}: band position {label} must be in [0, 1], got {v!r}")
+        positive(f"{self.name}.Q_s", self.Q_s, "N")
+
+    def _theta(self, Q):
+        if self.t_high is None:
+            return self.t, 0.0
+        th = np.tanh(np.asarray(Q, dtype=float) / self.Q_s)
+        return self.t + (self.t_high - self.t) * th, (self.t_high - self.t) * (1 - th ** 2) / self.Q_s
 
     def deflection(self, Q):
-        return (1 - self.t) * self.soft.deflection(Q) + self.t * self.stiff.deflection(Q)
+        th, _ = self._theta(Q)
+        us = self.soft.deflection(Q)
+        return us + th * (self.stiff.deflection(Q) - us)
 
     def compliance(self, Q):
-        return (1 - self.t) * self.soft.compliance(Q) + self.t * self.stiff.compliance(Q)
+        th, dth = self._theta(Q)
+        us, ut = self.soft.deflection(Q), self.stiff.deflection(Q)
+        cs, ct = self.soft.compliance(Q), self.stiff.compliance(Q)
+        return cs + th * (ct - cs) + dth * (ut - us)
 
     def load(self, u):
         k_max = max(self.soft.K_r, self.stiff.K_r)
-        return _invert_concave(self.deflection, self.compliance, u, lambda u: k_max * u)
+        return _invert_increasing(self.deflection, self.compliance, u, lambda u: k_max * u)
 
 
 @dataclass(frozen=True)

@@ -385,6 +385,59 @@ def cmd_demo(args):
     return 0 if worst <= 1 else 1
 
 
+def cmd_study(args):
+    import os
+    from pathlib import Path
+    from .plots import plot_study
+    from .study import StudySettings, results_digest, run_study, summarise
+    p = _params(args)
+    speed = _speed(args, p)
+    if args.samples is None or args.samples <= 0:
+        raise ParameterError(f"--samples must be an integer > 0, got {args.samples}")
+    if not (0 < args.width <= 1):
+        raise ParameterError(f"--width must be in (0, 1], got {args.width}")
+    workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
+    out = Path(args.out)
+    runs = [(args.width, out)]
+    if args.tradeoff:
+        runs += [(w, out.with_name(f"{out.stem}_w{w:.2f}.csv")) for w in (1.0, 0.75, 0.5, 0.25)
+                 if w != args.width]
+    results = {}
+    for width, path in runs:
+        settings = StudySettings(args.seed, width, args.damping, speed)
+        bar, close = _progress_bar(args, args.samples, f"study width {width:.0%}")
+        try:
+            rows, computed, reused = run_study(
+                p, args.samples, path, settings, workers=workers, scheduler=args.scheduler,
+                serial=args.serial, progress=None if bar is None else (lambda d, n: bar(d)))
+        finally:
+            close()
+        results[width] = (rows, computed, reused, path)
+    rows, computed, reused, _ = results[args.width]
+    summary = summarise(rows)
+    tradeoff = {w: summarise(r[0]) for w, r in results.items()} if args.tradeoff else None
+    png = plot_study(summary, out.with_suffix(".png"), tradeoff)
+    doc = {"samples": args.samples, "computed": computed, "reused": reused,
+           "results_digest": results_digest(rows, args.samples), "out": str(out),
+           "plot": str(png), "width": args.width, "seed": args.seed, "damping": args.damping,
+           "engine": "serial" if args.serial else (args.scheduler or f"LocalCluster({workers})"),
+           "summary": {k: np.asarray(v).tolist() for k, v in summary.items()}}
+    if tradeoff:
+        doc["tradeoff"] = {}
+        for w, sm in sorted(tradeoff.items(), reverse=True):
+            doc["tradeoff"][f"{w:.2f}"] = {
+                q: {"spread_db": np.asarray(sm[f"{q}_spread_db"]).tolist(),
+                    "spread_ratio_to_full": (np.asarray(sm[f"{q}_spread_db"]) /
+                                             np.asarray(tradeoff[1.0][f"{q}_spread_db"])).tolist()}
+                for q in ("contact_force_rms", "wheel_velocity_rms", "rail_velocity_rms")}
+    _write_atomic(out.with_suffix(".summary.json"),
+                  lambda t: t.write_text(json.dumps(doc, indent=1)))
+    brief = {k: doc[k] for k in ("samples", "computed", "reused", "results_digest", "out",
+                                 "plot", "width", "seed", "damping", "engine")}
+    emit(args, {**brief, "summary_file": str(out.with_suffix(".summary.json"))},
+         "\n".join(f"{k}: {v}" for k, v in brief.items()))
+
+
 def cmd_figures(args):
     from .plots import paper_figures
     p = _params(args)
@@ -487,6 +540,22 @@ def build_parser():
     c = command("demo", cmd_demo, "The main job: build the FMU, compare time and frequency "
                 "domain for the medium pad at 160 km/h, write plots and a report.")
     c.add_argument("--out", default="results", help="output folder (default results)")
+    c = command("study", cmd_study, "Monte Carlo over the pad tolerance band (frequency "
+                "domain) on Dask; results appended to a CSV table, resumable.", damping=True)
+    c.add_argument("--samples", type=int, required=True, help="number of pads to draw")
+    g = c.add_mutually_exclusive_group()
+    g.add_argument("--workers", type=int, help="workers of the embedded LocalCluster "
+                   "(default: number of cores)")
+    g.add_argument("--scheduler", help="address of an existing Dask scheduler")
+    g.add_argument("--serial", action="store_true", help="no Dask: compute in this process")
+    c.add_argument("--seed", type=int, default=0, help="random seed (sample i depends only "
+                   "on the seed and i)")
+    c.add_argument("--width", type=float, default=1.0,
+                   help="tolerance band as a fraction of its full width, in (0, 1]")
+    c.add_argument("--speed", type=float, help="running speed, km/h (default parameter set)")
+    c.add_argument("--tradeoff", action="store_true",
+                   help="also run band widths 100, 75, 50, 25 %% and report the spread")
+    c.add_argument("--out", required=True, help="results table (.csv), appended and resumed")
     c = command("figures", cmd_figures, "PNG plots reproducing the paper's figures 5-18.")
     c.add_argument("--out", default="results/figures", help="output folder")
     return parser

@@ -238,3 +238,37 @@ def plot_pad_ratios(p, path, damping=("causal", "hysteretic")):
         a.grid(alpha=0.3, which="both")
         a.legend(fontsize=7)
     return save(fig, path)
+
+
+def plot_study(summary, path, tradeoff=None):
+    """Study results: band percentiles, sensitivities, and the tolerance trade-off."""
+    from .study import QUANTITIES
+    units = {"contact_force_rms": "N", "wheel_velocity_rms": "m/s", "rail_velocity_rms": "m/s"}
+    nrows = 3 if tradeoff else 2
+    fig, ax = new_figure(nrows, 3, figsize=(14, 3.8 * nrows))
+    c = summary["band_centre"]
+    for j, q in enumerate(QUANTITIES):
+        a = ax[0, j]
+        a.fill_between(c, summary[f"{q}_p5"], summary[f"{q}_p95"], alpha=0.3, label="5-95 %")
+        a.plot(c, summary[f"{q}_p50"], label="median")
+        a.set(yscale="log", ylabel=f"rms ({units[q]})",
+              title=q.replace("_rms", "").replace("_", " "))
+        a.legend(fontsize=8)
+        a = ax[1, j]
+        if f"{q}_sens_elastic_db" in summary:
+            a.plot(c, summary[f"{q}_sens_elastic_db"], "o-", ms=3, label="elastic part k_e")
+            a.plot(c, summary[f"{q}_sens_rigid_db"], "s-", ms=3, label="rigid part k_r")
+        a.axhline(0, color="k", lw=0.5)
+        a.set(ylabel="sensitivity (dB per +10 % stiffness)")
+        a.legend(fontsize=8)
+        if tradeoff:
+            a = ax[2, j]
+            for width, s in sorted(tradeoff.items(), reverse=True):
+                a.plot(c, s[f"{q}_spread_db"], "o-", ms=3, label=f"band width {width:.0%}")
+            a.set(ylabel="5-95 % spread (dB)")
+            a.legend(fontsize=8)
+    for a in np.ravel(ax):
+        a.set(xlabel="1/3-octave band centre (Hz)")
+        band_axis(a)
+        a.grid(alpha=0.3, which="both")
+    return save(fig, path)

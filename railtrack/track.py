@@ -98,7 +98,10 @@ class TrackParameters:
         return self.sleeper_mass / 2 / self.d
 
     def pad_curve(self, pad):
-        """Pad characteristic by name (soft, medium, stiff) or band position ``t``."""
+        """Pad characteristic by name (soft, medium, stiff), band position ``t``, or a
+        characteristic object (anything with ``deflection``, ``compliance``, ``load``)."""
+        if hasattr(pad, "deflection"):
+            return pad
         t = pad_position(pad)
         if t == 0.0:
             return self.soft
@@ -111,7 +114,7 @@ class TrackParameters:
         causal = self.causal.get(pad) if isinstance(pad, str) else None
         if causal is None and self.causal and not isinstance(pad, str):
             # pads inside the band: causal law of the nearest named variant
-            t = pad_position(pad)
+            t = getattr(pad, "t", 0.5) if hasattr(pad, "deflection") else pad_position(pad)
             causal = self.causal.get(min(PAD_NAMES, key=lambda n: abs(pad_position(n) - t)))
         pd, bd = self.pad_damping, self.ballast_damping
         if causal is not None:

@@ -1,0 +1,236 @@
+"""Rail-pad variability study: Monte Carlo over the manufacturing tolerance band, on Dask.
+
+Sampling model. A manufactured pad lies between the soft and stiff limit curves:
+``u(Q) = u_soft + θ(Q) (u_stiff - u_soft)`` with ``θ`` drifting smoothly from ``t_lo``
+at no load to ``t_hi`` at high load (:class:`~railtrack.characteristics.MixedPad`), so
+the elastic and the rigid part of the pad vary independently. For a band narrowed to a
+fraction ``width`` of its full width about the medium pad,
+``t = 1/2 + width (U - 1/2)`` with ``U`` uniform on [0, 1], one ``U`` for each of
+``t_lo`` and ``t_hi``, drawn from ``numpy.random.default_rng([seed, i])``: sample ``i``
+depends only on the seed and ``i``. ``t_lo = t_hi = 0, 1/2, 1`` are the paper's soft,
+medium and stiff pads.
+
+Each sample: bilinear fit, equilibrium, receptance, FRFs and 1/3-octave band spectra
+(frequency domain; damping law selectable). Rows are appended to a CSV file as samples
+finish (flushed, so an interruption keeps every finished row); a rerun with the same
+output reads what is there and computes only what is missing.
+"""
+import hashlib
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .characteristics import MixedPad
+from .equilibrium import equilibrium_of
+from .errors import ParameterError, RailtrackError, require
+from .spectra import band_spectra, third_octave_bands
+
+__all__ = ["QUANTITIES", "columns", "draw", "evaluate", "StudySettings", "run_study",
+           "load_results", "results_digest", "summarise"]
+
+QUANTITIES = ("contact_force_rms", "wheel_velocity_rms", "rail_velocity_rms")
+FEATURES = ("t_lo", "t_hi", "k_elastic", "k_rigid", "w0", "l1", "l2")
+BANDS = third_octave_bands(10.0, 1000.0)[0]
+
+
+@dataclass(frozen=True)
+class StudySettings:
+    """What a study's rows depend on; stored beside the output and checked on resume."""
+
+    seed: int = 0
+    width: float = 1.0
+    damping: str = "hysteretic"
+    speed: float = None
+    """m/s; None: the parameter set's."""
+    parameter_digest: str = ""
+
+    def __post_init__(self):
+        require(np.isfinite(self.width) and 0 < self.width <= 1,
+                f"--width must be in (0, 1], got {self.width!r}")
+
+    def to_dict(self):
+        return {"seed": self.seed, "width": self.width, "damping": self.damping,
+                "speed": self.speed, "parameter_digest": self.parameter_digest}
+
+
+def draw(settings, i):
+    """Band positions ``(t_lo, t_hi)`` of sample ``i``."""
+    u = np.random.default_rng([settings.seed, i]).uniform(size=2)
+    return tuple(float(0.5 + settings.width * (x - 0.5)) for x in u)
+
+
+def columns():
+    """Column names of the results table."""
+    return ["sample", *FEATURES] + [f"{q}_{c:.1f}" for q in QUANTITIES for c in BANDS]
+
+
+def evaluate(params, settings, i):
+    """One sample's row (list of floats, in :func:`columns` order)."""
+    t_lo, t_hi = draw(settings, i)
+    pad = MixedPad(params.soft, params.stiff, t_lo, name=f"sample {i}", t_high=t_hi)
+    variant = params.variant(pad)
+    eq = equilibrium_of(params, pad)
+    s = band_spectra(params, pad, settings.damping, settings.speed, 10.0, 1000.0,
+                     equilibrium=eq)
+    fit = variant.pad_fit.law
+    row = [float(i), t_lo, t_hi, fit.k_elastic, fit.k_rigid, eq.w0, eq.l1, eq.l2]
+    for q in QUANTITIES:
+        row += [float(v) for v in getattr(s, q)]
+    return row
+
+
+def _meta_path(out):
+    return Path(out).with_suffix(".meta.json")
+
+
+def load_results(out):
+    """Rows already in ``out`` (dict sample → row); a truncated last line is ignored."""
+    out = Path(out)
+    rows = {}
+    if not out.exists():
+        return rows
+    n = len(columns())
+    with out.open() as fh:
+        header = fh.readline().strip().split(",")
+        if header != columns():
+            raise ParameterError(f"{out} is not a study table of this version (header differs)")
+        for line in fh:
+            parts = line.strip().split(",")
+            if len(parts) != n:
+                continue  # an interrupted write
+            try:
+                row = [float(x) for x in parts]
+            except ValueError:
+                continue
+            rows[int(row[0])] = row
+    return rows
+
+
+def results_digest(rows, n):
+    """sha256 of samples ``0 .. n-1`` in sample order (exact float repr)."""
+    h = hashlib.sha256()
+    for i in range(n):
+        h.update((",".join(repr(v) for v in rows[i]) + "\n").encode())
+    return h.hexdigest()
+
+
+def _check_meta(out, settings):
+    meta = _meta_path(out)
+    if meta.exists():
+        old = json.loads(meta.read_text())
+        if old != settings.to_dict():
+            diff = sorted(k for k in old if old.get(k) != settings.to_dict().get(k))
+            raise ParameterError(f"{out} was made with other settings ({', '.join(diff)}); "
+                                 "use another --out or the same settings")
+    else:
+        meta.write_text(json.dumps(settings.to_dict(), indent=1) + "\n")
+
+
+def _client(workers=None, scheduler=None):
+    """A Dask client: an embedded LocalCluster, or an existing scheduler."""
+    from dask.distributed import Client, LocalCluster
+    if scheduler:
+        try:
+            return Client(scheduler, timeout="5s"), None
+        except (OSError, TimeoutError) as exc:
+            raise ParameterError(f"cannot reach the Dask scheduler at {scheduler!r}: "
+                                 f"{exc.__class__.__name__}") from None
+    require(workers is not None and int(workers) == workers and workers >= 1,
+            f"--workers must be an integer >= 1, got {workers!r}")
+    cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True,
+                           dashboard_address=None, silence_logs=40)
+    return Client(cluster), cluster
+
+
+def run_study(params, n_samples, out, settings, workers=None, scheduler=None,
+              progress=None, serial=False):
+    """Compute samples ``0 .. n_samples-1`` into ``out`` (CSV), resuming what is there.
+
+    ``serial=True`` computes in this process (the reference for the Dask path); else
+    the samples run on Dask (``workers`` for an embedded LocalCluster, or
+    ``scheduler`` for an existing one). Returns ``(rows, computed, reused)``.
+    """
+    require(isinstance(n_samples, (int, np.integer)) and n_samples > 0,
+            f"--samples must be an integer > 0, got {n_samples!r}")
+    out = Path(out)
+    if out.suffix != ".csv":
+        raise ParameterError(f"--out must name a .csv file, got {out}")
+    if not out.parent.exists():
+        raise ParameterError(f"--out folder {out.parent} does not exist")
+    settings = StudySettings(settings.seed, settings.width, settings.damping, settings.speed,
+                             params.digest)
+    rows = load_results(out)
+    _check_meta(out, settings)
+    todo = [i for i in range(n_samples) if i not in rows]
+    reused = n_samples - len(todo)
+    if not out.exists() or out.stat().st_size == 0:
+        out.write_text(",".join(columns()) + "\n")
+    elif not out.read_text().endswith("\n"):
+        with out.open("a") as fh:  # close a line cut by an interruption
+            fh.write("\n")
+    done = 0
+
+    def record(row, fh):
+        nonlocal done
+        rows[int(row[0])] = row
+        fh.write(",".join(repr(v) for v in row) + "\n")
+        fh.flush()
+        done += 1
+        if progress:
+            progress(done, len(todo))
+
+    with out.open("a") as fh:
+        if serial or not todo:
+            for i in todo:
+                record(evaluate(params, settings, i), fh)
+        else:
+            from dask.distributed import as_completed
+            client, cluster = _client(workers, scheduler)
+            try:
+                p_remote = client.scatter(params, broadcast=True)
+                futures = client.map(evaluate, [p_remote] * len(todo), [settings] * len(todo),
+                                     todo, pure=False)
+                for fut in as_completed(futures):
+                    record(fut.result(), fh)
+            except RailtrackError:
+                raise
+            except Exception as exc:  # a worker died, the scheduler went away, ...
+                raise RailtrackError(f"study: Dask computation failed: {exc}") from None
+            finally:
+                client.close()
+                if cluster is not None:
+                    cluster.close()
+    return {i: rows[i] for i in range(n_samples)}, len(todo), reused
+
+
+def summarise(rows):
+    """Percentiles, sensitivities and level spread of a study (dict of arrays).
+
+    * percentiles (5, 50, 95) per band of each quantity;
+    * sensitivity per band: least-squares slopes of the band level (dB) on
+      ``ln k_elastic`` and ``ln k_rigid`` of the pad fit, scaled to dB per +10 % of
+      that stiffness (the other held);
+    * spread: 95th − 5th percentile of the band level, dB.
+    """
+    data = np.array([rows[i] for i in sorted(rows)])
+    cols = columns()
+    nb = len(BANDS)
+    X = np.column_stack([np.ones(len(data)), np.log(data[:, cols.index("k_elastic")]),
+                         np.log(data[:, cols.index("k_rigid")])])
+    out = {"band_centre": BANDS}
+    for q in QUANTITIES:
+        j = cols.index(f"{q}_{BANDS[0]:.1f}")
+        v = data[:, j:j + nb]
+        out[f"{q}_p5"], out[f"{q}_p50"], out[f"{q}_p95"] = np.percentile(v, [5, 50, 95], axis=0)
+        level = 20 * np.log10(v)
+        out[f"{q}_spread_db"] = np.percentile(level, 95, axis=0) - np.percentile(level, 5, axis=0)
+        if len(data) >= 4:
+            coef = np.linalg.lstsq(X, level, rcond=None)[0]
+            per_10 = np.log(1.1)
+            out[f"{q}_sens_elastic_db"] = coef[1] * per_10
+            out[f"{q}_sens_rigid_db"] = coef[2] * per_10
+    return out
+
+

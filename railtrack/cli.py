@@ -347,7 +347,6 @@ def cmd_compare(args):
 def cmd_demo(args):
     import time as _time
     from pathlib import Path
-    from .cosim import ensure_fmu
     from .fmu import build_fmu
     from .plots import plot_pad_ratios
     t0 = _time.perf_counter()
@@ -356,7 +355,6 @@ def cmd_demo(args):
     p = _params(args)
     log(f"building the FMU into {out / 'fmu'}")
     args.fmu = str(build_fmu(out / "fmu", args.params))
-    ensure_fmu(p, args.fmu)
     args.pad, args.speed = "medium", 160.0
     args.window, args.settle, args.step, args.seed = 4.0, 0.5, 1e-5, 0
     cmp, doc = _compare(args, out)
@@ -524,18 +522,14 @@ def build_parser():
     c.add_argument("--fmu", help="FMU to use (default fmu_build/RailTrack.fmu, built if needed)")
     c.add_argument("--in-process", action="store_true",
                    help="step the fitted model in-process instead of through the FMU")
-
-    def comparison_options(c):
-        c.add_argument("--speed", type=float, help="running speed, km/h (default 160)")
-        c.add_argument("--window", type=float, default=4.0, help="analysed time, s")
-        c.add_argument("--settle", type=float, default=0.5, help="discarded transient, s")
-        c.add_argument("--step", type=float, default=1e-5, help="communication step, s")
-        c.add_argument("--seed", type=int, default=0, help="random roughness seed")
-        c.add_argument("--fmu", help="FMU to use (default fmu_build/RailTrack.fmu)")
-
     c = command("compare", cmd_compare, "Random roughness in the time domain against the "
                 "frequency domain, per 1/3-octave band; writes plots.", pad=True)
-    comparison_options(c)
+    c.add_argument("--speed", type=float, help="running speed, km/h (default parameter set)")
+    c.add_argument("--window", type=float, default=4.0, help="analysed time, s")
+    c.add_argument("--settle", type=float, default=0.5, help="discarded transient, s")
+    c.add_argument("--step", type=float, default=1e-5, help="communication step, s")
+    c.add_argument("--seed", type=int, default=0, help="random roughness seed")
+    c.add_argument("--fmu", help="FMU to use (default fmu_build/RailTrack.fmu, built if needed)")
     c.add_argument("--out", help="folder for plots and the JSON table (default results)")
     c = command("demo", cmd_demo, "The main job: build the FMU, compare time and frequency "
                 "domain for the medium pad at 160 km/h, write plots and a report.")

@@ -12,6 +12,7 @@ import numpy as np
 
 from .cosim import TrackFMU, ensure_fmu, simulate
 from .equilibrium import equilibrium_of
+from .errors import positive, require
 from .excitation import random_roughness
 from .roughness import psd_from_spec
 from .spectra import band_ratio_db, band_spectra, third_octave_bands
@@ -80,7 +81,10 @@ def compare_random(params, pad="medium", speed=None, window=4.0, settle=0.5, ste
 
     ``track`` may replace the FMU (an :class:`~railtrack.cosim.InProcessTrack`).
     """
-    speed = params.speed if speed is None else speed
+    speed = params.speed if speed is None else positive("--speed", speed, "m/s")
+    window, settle = positive("--window", window, "s"), positive("--settle", settle, "s")
+    require(abs(window / step - round(window / step)) < 1e-6,
+            f"--window ({window} s) must be a whole number of --step ({step} s)")
     rough = random_roughness(psd_from_spec(params.roughness), speed, window, 20.0, 1000.0, seed)
     own = track is None
     if own:

@@ -12,7 +12,8 @@ from scipy.optimize import brentq
 from .characteristics import Bilinear
 from .errors import positive
 
-__all__ = ["TrilinearLaw", "series_stiffness", "applicability_limit", "equivalent_rms_error"]
+__all__ = ["TrilinearLaw", "series_stiffness", "series_deflection", "applicability_limit",
+           "equivalent_rms_error"]
 
 
 def series_stiffness(a, b):
@@ -69,7 +70,7 @@ class TrilinearLaw:
     def deflection(self, q):
         """Rail displacement ``w`` (m) under distributed load ``q`` (N/m), q >= 0."""
         P = np.asarray(q, dtype=float) * self.d
-        return self.pad.deflection(P) + self.ballast.deflection(P)
+        return series_deflection(self.pad, self.ballast, P)
 
     @property
     def w12(self):
@@ -111,6 +112,11 @@ class TrilinearLaw:
         return [(k3, self.q23 - k3 * self.w23), (k2, self.q12 - k2 * self.w12), (k1, 0.0)]
 
 
+def series_deflection(pad_curve, ballast_curve, P):
+    """Rail displacement (m) of a pad and a ballast law in series under support load P (N)."""
+    return pad_curve.deflection(P) + ballast_curve.deflection(P)
+
+
 def applicability_limit(law, pad_curve, ballast_curve, tolerance=0.05, p_max=None):
     """Largest rail displacement up to which the trilinear law holds, m.
 
@@ -127,7 +133,7 @@ def applicability_limit(law, pad_curve, ballast_curve, tolerance=0.05, p_max=Non
     p_max = 40 * p23 if p_max is None else p_max
 
     def excess(P):
-        w = pad_curve.deflection(P) + ballast_curve.deflection(P)
+        w = series_deflection(pad_curve, ballast_curve, P)
         return np.abs(law.load(w) * law.d - P) / P - tolerance
 
     P = np.geomspace(p23 * 1.0001, p_max, 4000)
@@ -138,7 +144,7 @@ def applicability_limit(law, pad_curve, ballast_curve, tolerance=0.05, p_max=Non
         return np.inf
     i = best + bad[0]
     p_lim = brentq(excess, P[i - 1], P[i], xtol=1e-9 * P[i]) if i > 0 else P[0]
-    return float(pad_curve.deflection(p_lim) + ballast_curve.deflection(p_lim))
+    return float(series_deflection(pad_curve, ballast_curve, p_lim))
 
 
 def equivalent_rms_error(law, pad_curve, ballast_curve, q_max, n=2001):
@@ -147,5 +153,5 @@ def equivalent_rms_error(law, pad_curve, ballast_curve, q_max, n=2001):
     Sampled uniformly in support load over ``0 <= P <= q_max`` (N per support).
     """
     P = np.linspace(0.0, q_max, n)
-    w = pad_curve.deflection(P) + ballast_curve.deflection(P)
+    w = series_deflection(pad_curve, ballast_curve, P)
     return float(np.sqrt(np.mean((law.load(w) * law.d - P) ** 2)) / q_max)

@@ -4,6 +4,7 @@ from pathlib import Path
 import numpy as np
 
 from .equilibrium import equilibrium_of, solve_equilibrium
+from .equivalent import series_deflection
 from .errors import ParameterError
 from .interaction import track_frfs
 from .receptance import rail_receptance
@@ -69,7 +70,7 @@ def _fig_equivalent(p, out):
     for name in PADS:
         v = p.variant(name)
         P = np.linspace(0, 2 * p.q_max, 400)
-        w = v.pad_curve.deflection(P) + p.ballast.deflection(P)
+        w = series_deflection(v.pad_curve, p.ballast, P)
         ax.plot(w * 1e3, P / p.d / 1e3, color=COLOURS[name], label=f"{name}: nonlinear")
         ax.plot(w * 1e3, v.law.load(w) / 1e3, "--", color=COLOURS[name],
                 label=f"{name}: trilinear")

@@ -319,6 +319,9 @@ def fit_receptance(receptance_fn, band=(1.0, 5000.0), target_core=0.005, target_
             best = (model, errs)
         if errs[0] <= target_core and errs[1] <= target_band and errs[2] <= 0.005:
             break
+    if best is None:
+        raise ConvergenceError("receptance fit: no stable fit found up to "
+                               f"{2 * max_pairs} poles")
     model, errs = best
     chk = passivity(model)
     enforced = False

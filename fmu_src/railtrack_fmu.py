@@ -79,6 +79,7 @@ class RailTrack(Fmi2Slave):
         self._time = 0.0
         self._x = np.zeros(medium.order)
         self._active = None
+        self._selected = None  # (pad, static_load) that _select last accepted
         self._cache = {}
 
         fixed, calc = Fmi2Variability.fixed, Fmi2Causality.calculatedParameter
@@ -127,6 +128,7 @@ class RailTrack(Fmi2Slave):
         if not math.isclose(self.static_load, track.static_load, rel_tol=1e-9):
             return (f"static_load = {self.static_load!r} N, but the fits were made for "
                     f"{track.static_load!r} N; rebuild the FMU for another load")
+        self._selected = (self.pad, self.static_load)
         if self._active is not track:
             self._active, self._cache = track, {}
             self._x = np.zeros(track.order)
@@ -152,9 +154,10 @@ class RailTrack(Fmi2Slave):
         return False
 
     def do_step(self, current_time, step_size):
-        error = self._select()
-        if error:
-            return self._refuse(error)
+        if self._selected != (self.pad, self.static_load):
+            error = self._select()
+            if error:
+                return self._refuse(error)
         h, F = float(step_size), float(self.contact_force)
         if not (h > 0 and math.isfinite(h)):
             return self._refuse(f"step size must be finite and > 0 s, got {step_size!r}")
@@ -174,7 +177,8 @@ class RailTrack(Fmi2Slave):
                 self._cache.clear()
             pair = self._cache[h] = track.zoh(h)
         dF = F - track.static_load
-        x = pair[0] @ self._x + pair[1] * dF
+        x = pair[0].dot(self._x)
+        x += pair[1] * dF
         self._x = x
         self.rail_displacement = track.w0 + float(track.C @ x)
         self.rail_velocity = float(track.CA @ x) + track.CB * dF

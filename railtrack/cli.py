@@ -258,16 +258,23 @@ def _positive_opt(name, value, unit):
     return float(value)
 
 
-def _write_atomic(path, write):
-    """Write ``path`` through ``path.tmp`` so that no truncated file is ever left."""
+def _write_atomic(path, write, *more):
+    """Write files through ``NAME.tmp`` siblings, renamed only when all are complete.
+
+    ``more`` are further ``(path, write)`` pairs written together with the first, so a
+    failure leaves every earlier file as it was and no truncated file behind.
+    """
     from pathlib import Path
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
+    jobs = [(Path(path), write)] + [(Path(p), w) for p, w in more]
+    tmps = [p.with_name(p.name + ".tmp") for p, _ in jobs]
     try:
-        write(tmp)
-        tmp.replace(path)
+        for (_, w), tmp in zip(jobs, tmps):
+            w(tmp)
+        for (p, _), tmp in zip(jobs, tmps):
+            tmp.replace(p)
     finally:
-        tmp.unlink(missing_ok=True)
+        for tmp in tmps:
+            tmp.unlink(missing_ok=True)
 
 
 def cmd_simulate(args):
@@ -302,9 +309,9 @@ def cmd_simulate(args):
                         "contact_lost": "0/1", "wheel_velocity": "m/s", "rail_velocity": "m/s"},
             **rmeta, **run.meta}
     data = np.column_stack([cols[k] for k in cols])
-    _write_atomic(out.with_suffix(".json"), lambda t: t.write_text(json.dumps(meta, indent=1)))
     _write_atomic(out, lambda t: np.savetxt(t, data, delimiter=",", header=",".join(cols),
-                                            comments="", fmt="%.12g"))
+                                            comments="", fmt="%.12g"),
+                  (out.with_suffix(".json"), lambda t: t.write_text(json.dumps(meta, indent=1))))
     summary = {"duration": run.meta["duration"], "steps": run.meta["steps"],
                "wall_time": run.wall_time, "max_contact_force": float(run.contact_force.max()),
                "min_contact_force": float(run.contact_force.min()),

@@ -294,7 +294,10 @@ def cmd_simulate(args):
                   _positive_opt("--step", args.step, "s")))
     update, close = _progress_bar(args, n, "simulate")
     try:
-        run = simulate(track, p, rough, args.duration, args.step, args.scheme, update)
+        ramp = args.ramp if args.ramp is not None else (0.05 if args.roughness == "random" else 0.0)
+        if not (np.isfinite(ramp) and ramp >= 0):
+            raise ParameterError(f"--ramp must be finite and >= 0 s, got {args.ramp}")
+        run = simulate(track, p, rough, args.duration, args.step, args.scheme, update, ramp)
     finally:
         close()
         track.close()
@@ -523,6 +526,8 @@ def build_parser():
     c.add_argument("--length", type=float, default=0.05, help="defect length, m")
     c.add_argument("--duration", type=float, required=True, help="simulated time, s")
     c.add_argument("--step", type=float, required=True, help="communication step, s")
+    c.add_argument("--ramp", type=float, help="fade the roughness in over this time, s "
+                   "(default 0.05 for random roughness, else 0)")
     c.add_argument("--scheme", choices=("midpoint", "explicit"), default="midpoint",
                    help="contact-force prediction (default midpoint, second order)")
     c.add_argument("--out", required=True, help="CSV file (a FILE.json sidecar is written)")

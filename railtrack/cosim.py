@@ -144,7 +144,8 @@ class Run:
             "contact_lost", "wheel_velocity", "rail_velocity")}
 
 
-def simulate(track, params, roughness, duration, step, scheme="midpoint", progress=None):
+def simulate(track, params, roughness, duration, step, scheme="midpoint", progress=None,
+             ramp=0.0):
     """Couple ``track`` (``step(t, h, F) -> (w, w')``) to the wheel and Hertz contact.
 
     Parameters
@@ -160,6 +161,9 @@ def simulate(track, params, roughness, duration, step, scheme="midpoint", progre
         Contact-force prediction (module docstring).
     progress : callable, optional
         Called with the number of steps done, about 100 times.
+    ramp : float
+        Fade the roughness in over this time (s, raised cosine), so that a roughness
+        which is not zero at t = 0 does not start with an impact.
     """
     duration = positive("--duration", duration, "s")
     h = positive("--step", step, "s")
@@ -174,7 +178,10 @@ def simulate(track, params, roughness, duration, step, scheme="midpoint", progre
     delta0 = (Q / C_c) ** (2 / 3)
     t_end = np.arange(n + 1) * h
     # roughness on the half-step grid: nodes for the record, mid-steps for the prediction
-    grid = roughness.sample(np.arange(2 * n + 1) * (h / 2))
+    t_half = np.arange(2 * n + 1) * (h / 2)
+    grid = roughness.sample(t_half)
+    if ramp > 0:
+        grid = grid * np.where(t_half < ramp, 0.5 * (1 - np.cos(np.pi * t_half / ramp)), 1.0)
     r_nodes = grid[::2]
     midpoint = scheme == "midpoint"
     r_pred = grid[1::2] if midpoint else r_nodes[:-1]
@@ -205,7 +212,8 @@ def simulate(track, params, roughness, duration, step, scheme="midpoint", progre
     d = uk - wk + r_nodes[n]
     force[n] = C_c * d ** 1.5 if d > 0 else 0.0
     lost[n] = d <= 0
-    meta = {"steps": n, "step": h, "duration": n * h, "scheme": scheme, "wheel_mass": M,
+    meta = {"steps": n, "step": h, "duration": round(n * h, 12), "scheme": scheme, "ramp": ramp,
+            "wheel_mass": M,
             "static_load": Q, "contact_constant": C_c, "delta0": delta0,
             "static_rail_deflection": track.w0}
     return Run(t_end, force, u, w, v, wv, r_nodes, lost, wall, meta)

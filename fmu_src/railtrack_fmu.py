@@ -26,6 +26,24 @@ PADS = ("soft", "medium", "stiff")
 FIT_FOLDER = "railtrack_fits"
 CACHE_SIZE = 32  # step sizes whose (Φ, Γ) are kept
 
+_IN, _OUT = Fmi2Causality.input, Fmi2Causality.output
+_PAR, _CALC = Fmi2Causality.parameter, Fmi2Causality.calculatedParameter
+_CONT, _FIXED = Fmi2Variability.continuous, Fmi2Variability.fixed
+# (type, name, causality, variability, description); units are added by build_fmu.py
+VARIABLES = (
+    (Real, "contact_force", _IN, _CONT, "total compressive wheel-rail contact force [N]"),
+    (Real, "rail_displacement", _OUT, _CONT,
+     "total rail displacement at the contact, static + dynamic, positive downward [m]"),
+    (Real, "rail_velocity", _OUT, _CONT, "rail velocity at the contact, positive downward [m/s]"),
+    (String, "pad", _PAR, _FIXED, "rail-pad characteristic: soft, medium or stiff"),
+    (Real, "static_load", _PAR, _FIXED, "static wheel load the fits were made for [N]"),
+    (Real, "static_deflection", _CALC, _FIXED, "static rail deflection under static_load [m]"),
+    (Real, "fit_band_low", _CALC, _FIXED, "lower end of the fitted band [Hz]"),
+    (Real, "fit_band_high", _CALC, _FIXED, "upper end of the fitted band [Hz]"),
+    (Integer, "fit_order", _CALC, _FIXED, "order of the state-space fit"),
+    (String, "damping_law", _CALC, _FIXED, "damping law of the fitted track"),
+)
+
 
 class _Track:
     """One embedded fit: modal data for exact ZOH stepping with numpy only."""
@@ -82,41 +100,11 @@ class RailTrack(Fmi2Slave):
         self._selected = None  # (pad, static_load) that _select last accepted
         self._cache = {}
 
-        fixed, calc = Fmi2Variability.fixed, Fmi2Causality.calculatedParameter
-        self.register_variable(Real("contact_force", causality=Fmi2Causality.input,
-                                    variability=Fmi2Variability.continuous,
-                                    description="total compressive wheel-rail contact force [N]"))
-        self.register_variable(Real("rail_displacement", causality=Fmi2Causality.output,
-                                    variability=Fmi2Variability.continuous,
-                                    initial=Fmi2Initial.calculated,
-                                    description="total rail displacement at the contact, "
-                                                "static + dynamic, positive downward [m]"))
-        self.register_variable(Real("rail_velocity", causality=Fmi2Causality.output,
-                                    variability=Fmi2Variability.continuous,
-                                    initial=Fmi2Initial.calculated,
-                                    description="rail velocity at the contact, positive "
-                                                "downward [m/s]"))
-        self.register_variable(String("pad", causality=Fmi2Causality.parameter,
-                                      variability=fixed,
-                                      description="rail-pad characteristic: soft, medium or stiff"))
-        self.register_variable(Real("static_load", causality=Fmi2Causality.parameter,
-                                    variability=fixed,
-                                    description="static wheel load the fits were made for [N]"))
-        self.register_variable(Real("static_deflection", causality=calc, variability=fixed,
-                                    initial=Fmi2Initial.calculated,
-                                    description="static rail deflection under static_load [m]"))
-        self.register_variable(Real("fit_band_low", causality=calc, variability=fixed,
-                                    initial=Fmi2Initial.calculated,
-                                    description="lower end of the fitted band [Hz]"))
-        self.register_variable(Real("fit_band_high", causality=calc, variability=fixed,
-                                    initial=Fmi2Initial.calculated,
-                                    description="upper end of the fitted band [Hz]"))
-        self.register_variable(Integer("fit_order", causality=calc, variability=fixed,
-                                       initial=Fmi2Initial.calculated,
-                                       description="order of the state-space fit"))
-        self.register_variable(String("damping_law", causality=calc, variability=fixed,
-                                      initial=Fmi2Initial.calculated,
-                                      description="damping law of the fitted track"))
+        for kind, name, causality, variability, description in VARIABLES:
+            initial = (Fmi2Initial.calculated if causality in (
+                Fmi2Causality.output, Fmi2Causality.calculatedParameter) else None)
+            self.register_variable(kind(name, causality=causality, variability=variability,
+                                        initial=initial, description=description))
 
     # --- set-up ----------------------------------------------------------------------------
 

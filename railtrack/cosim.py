@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ParameterError, positive, require
+from .errors import ParameterError, RailtrackError, positive, require
 from .fits import load_fit, model_of
 from .fmu import DEFAULT_OUT, FMU_NAME, build_fmu
 from .statespace import zoh
@@ -62,11 +62,14 @@ class TrackFMU:
         self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._unzipped,
                               modelIdentifier=md.coSimulation.modelIdentifier,
                               instanceName=instance_name)
-        self._fmu.instantiate()
-        self._fmu.setupExperiment(startTime=start_time)
-        self._fmu.setString([vr["pad"]], [pad])
-        self._fmu.enterInitializationMode()
-        self._fmu.exitInitializationMode()
+        try:
+            self._fmu.instantiate()
+            self._fmu.setupExperiment(startTime=start_time)
+            self._fmu.setString([vr["pad"]], [pad])
+            self._fmu.enterInitializationMode()
+            self._fmu.exitInitializationMode()
+        except Exception as exc:
+            raise RailtrackError(f"cannot start the track FMU {path}: {exc}") from None
         self.w0, self.static_load = self._fmu.getReal([vr["static_deflection"], vr["static_load"]])
         # preallocated ctypes arrays: fmpy's list-based setReal/getReal build new ones per
         # call, a third of the per-step cost; the status checks stay fmpy's
@@ -82,9 +85,13 @@ class TrackFMU:
     def step(self, t, h, force):
         """Hold ``force`` (N) over ``[t, t + h]``; returns total rail displacement and velocity."""
         self._val_in[0] = force
-        self._set(self._c, self._vr_in, 1, self._val_in)
-        self._do(self._c, t, h, self._true)
-        self._get(self._c, self._vr_out, 2, self._val_out)
+        try:
+            self._set(self._c, self._vr_in, 1, self._val_in)
+            self._do(self._c, t, h, self._true)
+            self._get(self._c, self._vr_out, 2, self._val_out)
+        except Exception as exc:  # fmpy raises a bare Exception for a non-OK status
+            raise RailtrackError(f"the track FMU refused the step at t = {t:.9g} s "
+                                 f"(force {force:.6g} N): {exc}") from None
         return self._val_out[0], self._val_out[1]
 
     def close(self):

@@ -27,6 +27,16 @@ def require(condition, message):
         raise ParameterError(message)
 
 
+def number(name, value, unit=""):
+    """Return ``float(value)`` after checking it is a finite number."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be a number {unit}, got {value!r}") from None
+    require(v == v and abs(v) != float("inf"), f"{name} must be finite {unit}, got {value!r}")
+    return v
+
+
 def positive(name, value, unit=""):
     """Return ``float(value)`` after checking it is finite and > 0."""
     try:

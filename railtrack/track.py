@@ -16,7 +16,7 @@ import numpy as np
 from .characteristics import HertzBallast, MixedPad, PadCurve, fit_characteristic
 from .damping import LayerDamping, Maxwell
 from .equivalent import TrilinearLaw, applicability_limit, equivalent_rms_error
-from .errors import ParameterError, positive, require
+from .errors import ParameterError, number, positive, require
 from .hertz import hertz_constant
 
 __all__ = ["PAD_NAMES", "MODELS_DIR", "DEFAULT_PARAMS", "TrackParameters", "TrackVariant",
@@ -201,13 +201,14 @@ def load_parameters(path=None, causal=True):
         sec = f"pad.{name}"
         tbl = _get(_get(data, "pad", ""), name, "pad.")
         return PadCurve(positive(f"{sec}.K_r", _get(tbl, "K_r", sec + "."), "N/m"),
-                        float(_get(tbl, "delta", sec + ".")),
+                        number(f"{sec}.delta", _get(tbl, "delta", sec + "."), "m"),
                         positive(f"{sec}.Q_c", _get(tbl, "Q_c", sec + "."), "N"), name=name)
 
     def layer(name):
         tbl = _get(_get(data, "damping", ""), name, "damping.")
-        return LayerDamping(float(_get(tbl, "eta", f"damping.{name}.")),
-                            float(tbl.get("f_viscous", 100.0)))
+        return LayerDamping(number(f"damping.{name}.eta", _get(tbl, "eta", f"damping.{name}.")),
+                            positive(f"damping.{name}.f_viscous", tbl.get("f_viscous", 100.0),
+                                     "Hz"))
 
     laws, base_digest = {}, _digest(data)
     cfile = data.get("damping", {}).get("causal_file")
@@ -223,10 +224,11 @@ def load_parameters(path=None, causal=True):
             raise ParameterError(
                 f"causal damping file {cpath} was calibrated for another parameter set "
                 "(digest differs); rerun 'railtrack calibrate-causal --write'")
-    from_contact = _get(data, "contact", "")
-    n_samples = int(_get(_get(data, "fit", ""), "samples", "fit."))
-    require(n_samples >= 8, f"fit.samples must be an integer >= 8, got {n_samples}")
-    eta_h = float(_get(from_contact, "eta", "contact."))
+    contact = _get(data, "contact", "")
+    n_samples = _get(_get(data, "fit", ""), "samples", "fit.")
+    require(isinstance(n_samples, int) and n_samples >= 8,
+            f"fit.samples must be an integer >= 8, got {n_samples!r}")
+    eta_h = number("contact.eta", _get(contact, "eta", "contact."))
     require(eta_h >= 0, f"contact.eta must be >= 0, got {eta_h}")
     return TrackParameters(
         name=str(data.get("name", path.stem)),
@@ -239,8 +241,8 @@ def load_parameters(path=None, causal=True):
         q_max=val("fit", "q_max", "N"), n_samples=n_samples,
         pad_damping=layer("pad"), ballast_damping=layer("ballast"), causal=laws,
         wheel_mass=val("wheel", "mass", "kg"),
-        contact_constant=_contact_constant(from_contact),
-        wheel_radius=positive("contact.wheel_radius", from_contact.get("wheel_radius", 0.5), "m"),
+        contact_constant=_contact_constant(contact),
+        wheel_radius=positive("contact.wheel_radius", contact.get("wheel_radius", 0.5), "m"),
         eta_contact=eta_h,
         load=val("operation", "load", "N"),
         speed=val("operation", "speed_kmh", "km/h") / 3.6,

@@ -80,6 +80,13 @@ def test_bad_parameter_files(tmp_path, params):
     bad.write_text(text.replace("mass = 268.0", "mass = -268.0"))
     with pytest.raises(ParameterError, match="sleeper.mass"):
         load_parameters(bad)
+    import re
+    bad.write_text(re.sub(r"delta = [0-9.e-]+", 'delta = "thin"', text, count=1))
+    with pytest.raises(ParameterError, match="pad.soft.delta must be a number"):
+        load_parameters(bad)
+    bad.write_text(text.replace("samples = 201", "samples = 20.5"))
+    with pytest.raises(ParameterError, match="fit.samples"):
+        load_parameters(bad)
     bad.write_text(text.replace("[wheel]\n", "[wheelx]\n"))
     with pytest.raises(ParameterError, match="wheel"):
         load_parameters(bad)

@@ -182,3 +182,12 @@ def test_stale_fmu_is_rebuilt(params, tmp_path):
     fake.write_bytes(b"not an fmu")
     path = ensure_fmu(params, fake)
     assert path == fake and fake.stat().st_size > 1000
+
+
+def test_a_refused_step_is_a_clear_error(params, fmu):
+    from railtrack.errors import RailtrackError
+    track = TrackFMU(fmu, "medium")
+    track.step(0.0, 1e-5, params.load)
+    with pytest.raises(RailtrackError, match="refused the step"):
+        track.step(0.0, 1e-5, params.load)  # does not start where the last step ended
+    track.close()

@@ -307,7 +307,8 @@ def cmd_simulate(args):
             "step": args.step, "scheme": args.scheme, "track": "in-process" if args.in_process
             else "FMU", "parameter_set": p.source, "parameter_digest": p.digest,
             "columns": {"time": "s", "contact_force": "N (held over [t, t+step])",
-                        "wheel_displacement": "m, total, downward",
+                        "wheel_displacement": "m, total (static rail deflection + static "
+                                              "contact approach + dynamic), downward",
                         "rail_displacement": "m, total, downward", "roughness": "m",
                         "contact_lost": "0/1", "wheel_velocity": "m/s", "rail_velocity": "m/s"},
             **rmeta, **run.meta}

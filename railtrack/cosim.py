@@ -130,7 +130,9 @@ class Run:
     """Time series of a coupled run (rows at the communication points ``t_k``).
 
     ``contact_force[k]`` is the force held over ``[t_k, t_k + h]``; displacements are
-    totals (static + dynamic), positive downward.
+    totals, positive downward: the rail's static deflection plus its dynamic part, and
+    for the wheel centre the rail's static deflection plus the static contact approach
+    ``δ0`` plus its dynamic part.
     """
 
     time: np.ndarray

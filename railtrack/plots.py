@@ -87,7 +87,7 @@ def _fig_load_displacement(p, out):
     for name in PADS:
         v = p.variant(name)
         loads, w0 = [], []
-        for Q in np.linspace(5e3, 1.6 * p.load, 24):
+        for Q in np.linspace(5e3, 1.6 * p.load, 64):
             try:
                 w0.append(solve_equilibrium(v.law, p.EI, Q, v.w_limit).w0)
             except ParameterError:

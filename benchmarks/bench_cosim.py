@@ -26,20 +26,25 @@ class StaticTrack:
         pass
 
 
-def run(track, params):
-    r = simulate(track, params, harmonic_roughness(1e-6, 200.0), DURATION, H)
-    track.close()
-    return r.wall_time
+def run(make_track, params, repeat=3):
+    """Best wall time of the stepping loop over ``repeat`` runs (the machine is shared)."""
+    best = float("inf")
+    for _ in range(repeat):
+        track = make_track()
+        r = simulate(track, params, harmonic_roughness(1e-6, 200.0), DURATION, H)
+        track.close()
+        best = min(best, r.wall_time)
+    return best
 
 
 def main():
     p = load_parameters()
     with tempfile.TemporaryDirectory() as tmp:
         fmu = ensure_fmu(p, build_fmu(tmp))
-        t_fmu = run(TrackFMU(fmu, "medium"), p)
+        t_fmu = run(lambda: TrackFMU(fmu, "medium"), p)
     inproc = InProcessTrack(p, "medium")
-    t_np = run(inproc, p)
-    t_master = run(StaticTrack(inproc.w0, inproc.static_load), p)
+    t_np = run(lambda: InProcessTrack(p, "medium"), p)
+    t_master = run(lambda: StaticTrack(inproc.w0, inproc.static_load), p)
     steps = DURATION / H
     print(f"coupled run through the FMU:  real-time factor {DURATION / t_fmu:6.2f} "
           f"({t_fmu / steps * 1e6:5.1f} us/step)")

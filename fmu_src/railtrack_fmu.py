@@ -29,7 +29,8 @@ CACHE_SIZE = 32  # step sizes whose (Φ, Γ) are kept
 _IN, _OUT = Fmi2Causality.input, Fmi2Causality.output
 _PAR, _CALC = Fmi2Causality.parameter, Fmi2Causality.calculatedParameter
 _CONT, _FIXED = Fmi2Variability.continuous, Fmi2Variability.fixed
-# (type, name, causality, variability, description); units are added by build_fmu.py
+# (type, name, causality, variability, description); units are added by build_fmu.py;
+# value references are the positions in this table
 VARIABLES = (
     (Real, "contact_force", _IN, _CONT, "total compressive wheel-rail contact force [N]"),
     (Real, "rail_displacement", _OUT, _CONT,
@@ -43,6 +44,8 @@ VARIABLES = (
     (Integer, "fit_order", _CALC, _FIXED, "order of the state-space fit"),
     (String, "damping_law", _CALC, _FIXED, "damping law of the fitted track"),
 )
+VR_FORCE = 0
+VR_OUTPUTS = [1, 2]  # rail_displacement, rail_velocity
 
 
 class _Track:
@@ -54,6 +57,7 @@ class _Track:
         self.C = np.asarray(doc["C"], dtype=float).reshape(-1)
         self.CA = self.C @ self.A
         self.CB = float(self.C @ self.B)
+        self.outputs = np.vstack([self.C, self.CA])  # (w - w0, w' - CB ΔF) = outputs @ x
         self.static_load = float(doc["static_load"])
         self.w0 = float(doc["static_deflection"])
         self.band = tuple(float(b) for b in doc["band"])
@@ -168,10 +172,24 @@ class RailTrack(Fmi2Slave):
         x = pair[0].dot(self._x)
         x += pair[1] * dF
         self._x = x
-        self.rail_displacement = track.w0 + float(track.C @ x)
-        self.rail_velocity = float(track.CA @ x) + track.CB * dF
+        y = track.outputs.dot(x).tolist()
+        self.rail_displacement = track.w0 + y[0]
+        self.rail_velocity = y[1] + track.CB * dF
         self._time = current_time + h
         return True
+
+    # --- per-step exchange: the host sets the force and reads the outputs every step --------
+
+    def set_real(self, vrs, values):
+        if vrs == [VR_FORCE]:  # fast path of the co-simulation loop
+            self.contact_force = values[0]
+        else:
+            super().set_real(vrs, values)
+
+    def get_real(self, vrs):
+        if vrs == VR_OUTPUTS:
+            return [self.rail_displacement, self.rail_velocity]
+        return super().get_real(vrs)
 
     # --- FMU state: the state vector is not a registered variable ---------------------------
 

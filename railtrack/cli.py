@@ -377,8 +377,8 @@ def cmd_demo(args):
         f"Medium pad, {cmp.meta['speed'] * 3.6:.0f} km/h, random roughness "
         f"({cmp.meta['harmonics']} harmonics, seed {cmp.meta['seed']}), step "
         f"{cmp.meta['step']} s, {cmp.meta['window']} s analysed after {cmp.meta['settle']} s.",
-        f"Track: RailTrack.fmu (state-space fit of the causal receptance) through fmpy; "
-        f"rigid wheel, nonlinear Hertz contact.", "",
+        "Track: RailTrack.fmu (state-space fit of the causal receptance) through fmpy; "
+        "rigid wheel, nonlinear Hertz contact.", "",
         f"Largest band difference time domain vs frequency domain (causal), 31.5-630 Hz: "
         f"**{worst:.3f} dB** (check: <= 1 dB: {'pass' if worst <= 1 else 'FAIL'}).",
         f"Stepping loop: {cmp.run.wall_time:.1f} s wall for {cmp.run.meta['duration']:.1f} s "

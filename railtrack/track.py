@@ -11,7 +11,6 @@ from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 
-import numpy as np
 
 from .characteristics import HertzBallast, MixedPad, PadCurve, fit_characteristic
 from .damping import LayerDamping, Maxwell

@@ -5,8 +5,8 @@ from hypothesis import given, settings, strategies as st
 from scipy.optimize import minimize
 
 from railtrack.characteristics import (Bilinear, HertzBallast, MixedPad, PadCurve,
-                                       fit_bilinear, fit_characteristic, sample_curve)
-from railtrack.equivalent import TrilinearLaw, applicability_limit, series_stiffness
+                                       fit_bilinear, sample_curve)
+from railtrack.equivalent import applicability_limit, series_stiffness
 from railtrack.errors import ParameterError
 
 

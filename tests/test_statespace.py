@@ -7,11 +7,11 @@ import pytest
 from scipy.signal import cont2discrete
 
 from railtrack.cli import main
-from railtrack.equilibrium import equilibrium_of
 from railtrack.errors import StaleFitError
 from railtrack.fits import fits_dir, load_fit, make_fit, model_of
 from railtrack.hertz import contact_stiffness
 from railtrack.interaction import track_frfs, wheel_rail_frfs
+from railtrack.receptance import rail_receptance
 from railtrack.statespace import (StateSpace, closed_loop_matrix, enforce_passivity,
                                   passivity, zoh)
 from railtrack.track import load_parameters
@@ -38,8 +38,6 @@ def test_fit_matches_the_cli_receptance(capsys, stored, pad):
     assert rel.max() <= 0.02
     assert stored[pad]["max_rel_error_6_700"] <= 0.005
     static = model_of(stored[pad]).static_gain
-    a0 = track_frfs  # noqa: F841  (static check below uses the receptance directly)
-    from railtrack.receptance import rail_receptance
     assert static == pytest.approx(rail_receptance(load_parameters(), pad, [1e-4], "causal")
                                    .alpha[0].real, rel=0.005)
 

@@ -160,12 +160,15 @@ def cmd_spectrum(args):
 
 def cmd_calibrate(args):
     from .calibration import calibrate, targets, write_calibration
-    from .track import DEFAULT_PARAMS
-    p = _params(args)
+    from .track import DEFAULT_PARAMS, load_parameters
+    # the targets need no causal laws, and --write makes the stored ones stale
+    p = load_parameters(args.params, causal=False)
     if args.write:
         values = calibrate(p, progress=log)
         write_calibration(args.params or DEFAULT_PARAMS, values)
-        p = _params(args)
+        p = load_parameters(args.params, causal=False)
+        log("parameter file updated; now run 'railtrack calibrate-causal --write' and "
+            "'railtrack fit --all --write'")
     rows = targets(p)
     doc = {"targets": [{"name": t.name, "target": t.target, "reached": t.reached, "ok": t.ok}
                        for t in rows], "all_ok": all(t.ok for t in rows)}

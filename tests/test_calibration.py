@@ -95,3 +95,28 @@ def test_bad_parameter_files(tmp_path, params):
     bad.write_text(text.replace("eta = 0.25", "eta = 0.3"))
     with pytest.raises(ParameterError, match="calibrate-causal"):
         load_parameters(bad)
+
+
+def test_calibration_reruns_from_a_perturbed_start(tmp_path, params, capsys):
+    """`railtrack calibrate --write` on a copy with perturbed inputs finds the same values."""
+    import re
+    import shutil
+
+    from railtrack.cli import main
+    models = tmp_path / "models"
+    shutil.copytree(params.causal_path.parent, models)
+    path = models / "uic60_cfr.toml"
+    text = path.read_text()
+    text = re.sub(r"C_H = [0-9.e+]+", "C_H = 1.2e9", text)
+    text = re.sub(r"\[wheel\]\nmass = [0-9.]+", "[wheel]\nmass = 1150.0", text)
+    path.write_text(text)
+    assert main(["calibrate", "--write", "--params", str(path), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["all_ok"]
+    new = load_parameters(path, causal=False)
+    assert new.ballast.C_H == pytest.approx(params.ballast.C_H, rel=1e-6)
+    assert new.wheel_mass == pytest.approx(params.wheel_mass, abs=0.05)
+    assert new.soft.K_r == pytest.approx(params.soft.K_r, rel=0.02)
+    # the stored causal laws are now stale, and say so
+    with pytest.raises(ParameterError, match="calibrate-causal"):
+        load_parameters(path)

@@ -114,3 +114,13 @@ def test_entry_point_runs_as_a_program():
     r = subprocess.run([sys.executable, "-m", "railtrack.cli", "--help"], capture_output=True,
                        text=True, timeout=120)
     assert "exp(+i omega t)" in r.stdout and "positive" in r.stdout
+
+
+def test_figures_are_written(tmp_path, capsys):
+    assert main(["figures", "--out", str(tmp_path), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    names = sorted(p.split("/")[-1] for p in doc["files"])
+    for fig in ("fig05", "fig09", "fig11", "fig12", "fig14", "fig15", "fig16", "fig17", "fig18"):
+        assert any(n.startswith(fig) for n in names), fig
+    assert all((tmp_path / n).stat().st_size > 10_000 for n in names)
+    assert not list(tmp_path.glob("*.tmp.png"))

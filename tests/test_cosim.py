@@ -191,3 +191,25 @@ def test_a_refused_step_is_a_clear_error(params, fmu):
     with pytest.raises(RailtrackError, match="refused the step"):
         track.step(0.0, 1e-5, params.load)  # does not start where the last step ended
     track.close()
+
+
+def test_compare_cli_writes_table_and_plots(tmp_path, capsys, fmu):
+    assert main(["compare", "--pad", "stiff", "--window", "1.0", "--settle", "0.3", "--step",
+                 "2e-5", "--fmu", str(fmu), "--out", str(tmp_path), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert set(doc) >= {"band_centre", "time_domain", "frequency_domain_causal",
+                        "frequency_domain_hysteretic", "difference_db"}
+    assert doc["max_abs_difference_db_31_5_630"] < 1.0
+    for name in ("compare_stiff.png", "time_series_stiff.png", "compare_stiff.json"):
+        assert (tmp_path / name).exists()
+
+
+def test_demo_is_the_main_job(tmp_path, capsys):
+    assert main(["demo", "--out", str(tmp_path), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["max_abs_difference_db"] <= 1.0
+    report = (tmp_path / "report.md").read_text()
+    assert "pass" in report and "31.5-630 Hz" in report
+    for name in ("compare_medium.png", "time_series_medium.png", "pad_ratios.png",
+                 "fmu/RailTrack.fmu"):
+        assert (tmp_path / name).exists()

@@ -258,17 +258,21 @@ def fit_bilinear(u, Q, q_max=None, name="curve"):
     Returns
     -------
     BilinearFit
-        Minimiser of ``sum (B(u_i) - Q_i)^2`` over ``k_e, k_r, u_0``: a dense scan
-        of ``u_0`` then golden-section refinement around the best point.
+        Minimiser of ``sum (B(u_i) - Q_i)^2`` over ``k_e, k_r, u_0``: for each ``u_0``
+        the stiffnesses are exact linear least squares; ``u_0`` by a dense scan, a finer
+        scan and golden-section refinement around the best point.
     """
     u, Q = _check_samples(u, Q)
     q_max = float(Q[-1]) if q_max is None else positive("q_max", q_max, "N")
-    grid = np.linspace(u[1], u[-2], 400)
-    _, _, sse = _bilinear_sse(u, Q, grid)
-    i = int(np.argmin(sse))
-    lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
+    # SSE(u0) is smooth between samples and kinked at them: a scan ~10 points per sample
+    # interval, a finer scan around its best point, then golden section
+    grid = np.linspace(u[1], u[-2], 10 * u.size)
+    i = int(np.argmin(_bilinear_sse(u, Q, grid)[2]))
+    fine = np.linspace(grid[max(i - 2, 0)], grid[min(i + 2, grid.size - 1)], 201)
+    j = int(np.argmin(_bilinear_sse(u, Q, fine)[2]))
+    lo, hi = fine[max(j - 1, 0)], fine[min(j + 1, fine.size - 1)]
     g = (np.sqrt(5) - 1) / 2
-    for _ in range(80):
+    for _ in range(60):
         c, d = hi - g * (hi - lo), lo + g * (hi - lo)
         sc, sd = _bilinear_sse(u, Q, np.array([c, d]))[2]
         if sc < sd:

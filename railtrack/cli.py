@@ -245,7 +245,10 @@ def _roughness(args, p, speed):
         return harmonic_roughness(1e-6 if args.amplitude is None else args.amplitude, f), \
             {"frequency": f}
     if args.roughness == "random":
-        r = random_roughness(psd_from_spec(p.roughness), speed, args.duration, 20.0, 1000.0,
+        # period = the simulated time on the step grid, so that sampling is one inverse FFT
+        step = _positive_opt("--step", args.step, "s")
+        period = max(round(_positive_opt("--duration", args.duration, "s") / step), 1) * step
+        r = random_roughness(psd_from_spec(p.roughness), speed, period, 20.0, 1000.0,
                              args.seed)
         return r, {"harmonics": int(r.f.size), "band_hz": [20.0, 1000.0], "seed": args.seed}
     length = _positive_opt("--length", args.length, "m")

@@ -347,7 +347,7 @@ def _compare(args, out):
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     files = [plot_comparison(cmp, out / f"compare_{args.pad}.png"),
-             plot_time_series(cmp.run, out / f"time_series_{args.pad}.png")]
+             plot_time_series(cmp.run, out / f"time_series_{args.pad}.png", t_start=args.settle)]
     doc = cmp.to_dict()
     doc["files"] = [str(f) for f in files]
     _write_atomic(out / f"compare_{args.pad}.json",

@@ -90,7 +90,9 @@ def compare_random(params, pad="medium", speed=None, window=4.0, settle=0.5, ste
     if own:
         track = TrackFMU(ensure_fmu(params, fmu_path, progress), pad)
     try:
-        run = simulate(track, params, rough, settle + window, step, progress=progress)
+        # fade in (well inside the discarded transient) so the run starts without an impact
+        run = simulate(track, params, rough, settle + window, step, progress=progress,
+                       ramp=0.1 * settle)
     finally:
         if own:
             track.close()

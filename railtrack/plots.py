@@ -187,9 +187,9 @@ def paper_figures(p, out, progress=None):
     return files
 
 
-def plot_time_series(run, path, t_max=0.2):
-    """Contact force and wheel/rail displacements of a run (first ``t_max`` s)."""
-    k = run.time <= t_max
+def plot_time_series(run, path, t_start=0.0, length=0.2):
+    """Contact force and wheel/rail displacements of a run over ``[t_start, t_start + length]``."""
+    k = (run.time >= t_start) & (run.time <= t_start + length)
     fig, ax = new_figure(2, 1, figsize=(9, 6), sharex=True)
     ax[0].plot(run.time[k], run.contact_force[k] / 1e3, lw=0.8)
     ax[0].set(ylabel="contact force (kN)", title="Coupled time-domain run (FMU track)")

@@ -34,6 +34,17 @@ def decaying_roots(lam):
     return np.stack([-q, second], axis=-1)
 
 
+def _local_basis(r, xi, L=None):
+    """Basis ``exp(r (ξ - L))`` for roots with ``Re r > 0`` and ``exp(r ξ)`` otherwise.
+
+    ``L`` is the zone length (``None`` for the semi-infinite zone); every factor is at
+    most 1 in magnitude inside the zone. Arguments broadcast.
+    """
+    if L is None:
+        return np.exp(r * xi)
+    return np.exp(r * (xi - np.where(r.real > 0, L, 0.0)))
+
+
 class SegmentedBeam:
     """Solution of a segmented beam; evaluate with :meth:`displacement`.
 
@@ -54,13 +65,8 @@ class SegmentedBeam:
 
     def _basis(self, j, xi):
         """Local basis of zone j at local coordinate(s) ``xi``: shape ``batch + xi.shape + (nr,)``."""
-        r = self.roots[j][..., None, :]
-        xi = np.asarray(xi, dtype=float)[..., None]
-        if j < len(self.coef) - 1:
-            L = self.lengths[..., j][..., None, None]
-            shift = np.where(r.real > 0, L, 0.0)
-            return np.exp(r * (xi - shift))
-        return np.exp(r * xi)
+        L = self.lengths[..., j][..., None, None] if j < len(self.coef) - 1 else None
+        return _local_basis(self.roots[j][..., None, :], np.asarray(xi, dtype=float)[..., None], L)
 
     def displacement(self, x, derivative=0):
         """Displacement (or its ``derivative``-th x-derivative) at ``x`` (m), shape ``batch + x.shape``.
@@ -88,21 +94,15 @@ class SegmentedBeam:
         """Displacement at the outer end of each finite zone, shape ``batch + (nz - 1,)``."""
         out = []
         for j in range(len(self.coef) - 1):
-            r = self.roots[j]
-            L = self.lengths[..., j][..., None]
-            phi = np.exp(r * (L - np.where(r.real > 0, L, 0.0)))
+            phi = self._basis(j, self.lengths[..., j][..., None])[..., 0, :]
             out.append(np.einsum("...k,...k->...", phi, self.coef[j]) + self.offsets[..., j])
         return np.stack(out, axis=-1) if out else np.zeros(self.offsets.shape[:-1] + (0,))
 
     @property
     def w0(self):
         """Displacement under the load, shape ``batch``."""
-        return self.coef_sum0 + self.offsets[..., 0]
-
-    @property
-    def coef_sum0(self):
         b = self._basis(0, np.zeros(1))[..., 0, :]
-        return np.einsum("...k,...k->...", b, self.coef[0])
+        return np.einsum("...k,...k->...", b, self.coef[0]) + self.offsets[..., 0]
 
 
 def solve_segmented(lam, lengths, EI, force, offsets=None):
@@ -150,11 +150,8 @@ def solve_segmented(lam, lengths, EI, force, offsets=None):
         """Scaled derivatives 0..3 of zone j's basis at its start or end: ``batch + (4, nr)``."""
         if j == nz - 1:
             return powers[j]  # decaying basis exp(r ξ) is 1 at the zone start
-        r = roots[j]
         L = lengths[..., j][..., None]
-        positive_re = r.real > 0
-        # exp(r (ξ - L)) for Re r > 0, exp(r ξ) otherwise
-        phi = np.exp(r * np.where(positive_re, 0.0 if at_end else -L, L if at_end else 0.0))
+        phi = _local_basis(roots[j], L if at_end else 0.0, L)
         return powers[j] * phi[..., None, :]
 
     cols = np.concatenate([[0], np.cumsum([4] * (nz - 1) + [2])])

@@ -20,12 +20,11 @@ from scipy.optimize import least_squares, minimize
 
 from .damping import Maxwell, fit_maxwell
 from .equilibrium import equilibrium_of
-from .spectra import band_ratio_db, band_spectra
+from .spectra import QUANTITIES, band_ratio_db, band_spectra
 
-__all__ = ["QUANTITIES", "band_differences", "calibrate_causal", "calibrate_all",
+__all__ = ["band_differences", "calibrate_causal", "calibrate_all",
            "write_causal"]
 
-QUANTITIES = ("contact_force_rms", "wheel_velocity_rms", "rail_velocity_rms")
 TAU_BAND = (1.0, 3000.0)  # Hz, span of the relaxation frequencies
 CAL_BANDS = (25.0, 630.0)  # Hz, bands whose level differences are minimised
 

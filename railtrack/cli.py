@@ -404,6 +404,7 @@ def cmd_study(args):
     import os
     from pathlib import Path
     from .plots import plot_study
+    from .spectra import QUANTITIES
     from .study import StudySettings, results_digest, run_study, summarise
     p = _params(args)
     speed = _speed(args, p)
@@ -444,7 +445,7 @@ def cmd_study(args):
                 q: {"spread_db": np.asarray(sm[f"{q}_spread_db"]).tolist(),
                     "spread_ratio_to_full": (np.asarray(sm[f"{q}_spread_db"]) /
                                              np.asarray(tradeoff[1.0][f"{q}_spread_db"])).tolist()}
-                for q in ("contact_force_rms", "wheel_velocity_rms", "rail_velocity_rms")}
+                for q in QUANTITIES}
     _write_atomic(out.with_suffix(".summary.json"),
                   lambda t: t.write_text(json.dumps(doc, indent=1)))
     brief = {k: doc[k] for k in ("samples", "computed", "reused", "results_digest", "out",

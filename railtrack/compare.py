@@ -15,13 +15,14 @@ from .equilibrium import equilibrium_of
 from .errors import positive, require
 from .excitation import random_roughness
 from .roughness import psd_from_spec
-from .spectra import band_ratio_db, band_spectra, third_octave_bands
+from .spectra import QUANTITIES, band_ratio_db, band_spectra, third_octave_bands
 
-__all__ = ["QUANTITIES", "window_band_rms", "Comparison", "compare_random"]
+__all__ = ["window_band_rms", "Comparison", "compare_random"]
 
-# band quantity → Run time series
-QUANTITIES = {"contact_force_rms": "contact_force", "wheel_velocity_rms": "wheel_velocity",
-              "rail_velocity_rms": "rail_velocity"}
+
+def _series(quantity):
+    """Run time series of a band quantity: ``contact_force_rms`` → ``contact_force``."""
+    return quantity.removesuffix("_rms")
 
 
 def window_band_rms(x, h, lower, upper):
@@ -99,8 +100,8 @@ def compare_random(params, pad="medium", speed=None, window=4.0, settle=0.5, ste
     centre, lower, upper = third_octave_bands(31.5, 630.0)
     k0 = int(round(settle / step))
     n = int(round(window / step))
-    td = {q: window_band_rms(getattr(run, a)[k0:k0 + n], step, lower, upper)
-          for q, a in QUANTITIES.items()}
+    td = {q: window_band_rms(getattr(run, _series(q))[k0:k0 + n], step, lower, upper)
+          for q in QUANTITIES}
     eq = equilibrium_of(params, pad)
     fd = {law: band_spectra(params, pad, law, speed, 31.5, 630.0, equilibrium=eq)
           for law in ("causal", "hysteretic")}

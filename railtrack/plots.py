@@ -8,7 +8,7 @@ from .equivalent import series_deflection
 from .errors import ParameterError
 from .interaction import track_frfs
 from .receptance import rail_receptance
-from .spectra import band_ratio_db, band_spectra
+from .spectra import QUANTITIES, UNITS, band_ratio_db, band_spectra
 
 __all__ = ["paper_figures", "new_figure", "save", "band_axis", "plot_time_series",
            "plot_comparison", "plot_pad_ratios"]
@@ -204,8 +204,6 @@ def plot_time_series(run, path, t_start=0.0, length=0.2):
 
 def plot_comparison(cmp, path):
     """Band rms, time domain against frequency domain (causal and hysteretic)."""
-    from .compare import QUANTITIES
-    units = {"contact_force_rms": "N", "wheel_velocity_rms": "m/s", "rail_velocity_rms": "m/s"}
     fig, ax = new_figure(1, 3, figsize=(14, 4.2))
     for a, q in zip(ax, QUANTITIES):
         c = cmp.band_centre
@@ -213,7 +211,7 @@ def plot_comparison(cmp, path):
         a.semilogy(c, cmp.causal[q], "-", label="frequency domain, causal")
         a.semilogy(c, cmp.hysteretic[q], "--", label="frequency domain, hysteretic")
         a.set(xlabel="1/3-octave band centre (Hz)",
-              ylabel=f"rms ({units[q]})", title=q.replace("_rms", "").replace("_", " "))
+              ylabel=f"rms ({UNITS[q]})", title=q.replace("_rms", "").replace("_", " "))
         band_axis(a)
         a.grid(alpha=0.3, which="both")
         a.legend(fontsize=8)
@@ -243,8 +241,6 @@ def plot_pad_ratios(p, path, damping=("causal", "hysteretic")):
 
 def plot_study(summary, path, tradeoff=None):
     """Study results: band percentiles, sensitivities, and the tolerance trade-off."""
-    from .study import QUANTITIES
-    units = {"contact_force_rms": "N", "wheel_velocity_rms": "m/s", "rail_velocity_rms": "m/s"}
     nrows = 3 if tradeoff else 2
     fig, ax = new_figure(nrows, 3, figsize=(14, 3.8 * nrows))
     c = summary["band_centre"]
@@ -252,7 +248,7 @@ def plot_study(summary, path, tradeoff=None):
         a = ax[0, j]
         a.fill_between(c, summary[f"{q}_p5"], summary[f"{q}_p95"], alpha=0.3, label="5-95 %")
         a.plot(c, summary[f"{q}_p50"], label="median")
-        a.set(yscale="log", ylabel=f"rms ({units[q]})",
+        a.set(yscale="log", ylabel=f"rms ({UNITS[q]})",
               title=q.replace("_rms", "").replace("_", " "))
         a.legend(fontsize=8)
         a = ax[1, j]

@@ -12,9 +12,12 @@ from .errors import require
 from .interaction import track_frfs
 from .roughness import psd_from_spec, temporal_psd
 
-__all__ = ["third_octave_bands", "band_rms", "BandSpectra", "band_spectra", "band_ratio_db"]
+__all__ = ["QUANTITIES", "UNITS", "third_octave_bands", "band_rms", "BandSpectra", "band_spectra", "band_ratio_db"]
 
 G = 10 ** 0.3  # base-10 octave ratio (IEC 61260-1)
+# band quantities of BandSpectra (and of every table built from them), with their units
+QUANTITIES = ("contact_force_rms", "wheel_velocity_rms", "rail_velocity_rms")
+UNITS = {"contact_force_rms": "N", "wheel_velocity_rms": "m/s", "rail_velocity_rms": "m/s"}
 
 
 def third_octave_bands(f_lo=10.0, f_hi=1000.0):

@@ -25,12 +25,11 @@ import numpy as np
 from .characteristics import MixedPad
 from .equilibrium import equilibrium_of
 from .errors import ParameterError, RailtrackError, require
-from .spectra import band_spectra, third_octave_bands
+from .spectra import QUANTITIES, band_spectra, third_octave_bands
 
 __all__ = ["QUANTITIES", "columns", "draw", "evaluate", "StudySettings", "run_study",
            "load_results", "results_digest", "summarise"]
 
-QUANTITIES = ("contact_force_rms", "wheel_velocity_rms", "rail_velocity_rms")
 FEATURES = ("t_lo", "t_hi", "k_elastic", "k_rigid", "w0", "l1", "l2")
 BANDS = third_octave_bands(10.0, 1000.0)[0]
 

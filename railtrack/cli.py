@@ -12,7 +12,7 @@ import sys
 
 import numpy as np
 
-from .errors import ParameterError, RailtrackError
+from .errors import ParameterError, RailtrackError, positive
 
 CONVENTIONS = (
     "Units: SI (N, m, s, kg), frequencies in Hz. Signs: displacements and forces positive "
@@ -136,9 +136,7 @@ def cmd_frf(args):
 def _speed(args, p):
     if args.speed is None:
         return p.speed
-    if not (np.isfinite(args.speed) and args.speed > 0):
-        raise ParameterError(f"--speed must be a finite speed > 0 km/h, got {args.speed}")
-    return args.speed / 3.6
+    return positive("--speed", args.speed, "km/h") / 3.6
 
 
 def cmd_spectrum(args):
@@ -241,27 +239,21 @@ def _roughness(args, p, speed):
             raise ParameterError("harmonic roughness needs exactly one of --frequency HZ "
                                  "or --wavelength M")
         f = args.frequency if args.frequency is not None else \
-            speed / _positive_opt("--wavelength", args.wavelength, "m")
+            speed / positive("--wavelength", args.wavelength, "m")
         return harmonic_roughness(1e-6 if args.amplitude is None else args.amplitude, f), \
             {"frequency": f}
     if args.roughness == "random":
         # period = the simulated time on the step grid, so that sampling is one inverse FFT
-        step = _positive_opt("--step", args.step, "s")
-        period = max(round(_positive_opt("--duration", args.duration, "s") / step), 1) * step
+        step = positive("--step", args.step, "s")
+        period = max(round(positive("--duration", args.duration, "s") / step), 1) * step
         r = random_roughness(psd_from_spec(p.roughness), speed, period, 20.0, 1000.0,
                              args.seed)
         return r, {"harmonics": int(r.f.size), "band_hz": [20.0, 1000.0], "seed": args.seed}
-    length = _positive_opt("--length", args.length, "m")
+    length = positive("--length", args.length, "m")
     depth = args.depth if args.depth is not None else (
         wheel_flat_depth(length, p.wheel_radius) if args.defect == "flat" else 2e-4)
     return Defect(args.defect, depth, length, speed, wheel_radius=p.wheel_radius), \
         {"defect": args.defect, "depth": depth, "length": length}
-
-
-def _positive_opt(name, value, unit):
-    if value is None or not (np.isfinite(value) and value > 0):
-        raise ParameterError(f"{name} must be finite and > 0 {unit}, got {value}")
-    return float(value)
 
 
 def _write_atomic(path, write, *more):
@@ -296,8 +288,8 @@ def cmd_simulate(args):
     rough, rmeta = _roughness(args, p, speed)
     track = InProcessTrack(p, args.pad) if args.in_process else \
         TrackFMU(ensure_fmu(p, args.fmu, log), args.pad)
-    n = int(round(_positive_opt("--duration", args.duration, "s") /
-                  _positive_opt("--step", args.step, "s")))
+    n = int(round(positive("--duration", args.duration, "s") /
+                  positive("--step", args.step, "s")))
     update, close = _progress_bar(args, n, "simulate")
     try:
         ramp = args.ramp if args.ramp is not None else (0.05 if args.roughness == "random" else 0.0)
@@ -408,10 +400,6 @@ def cmd_study(args):
     from .study import StudySettings, results_digest, run_study, summarise
     p = _params(args)
     speed = _speed(args, p)
-    if args.samples is None or args.samples <= 0:
-        raise ParameterError(f"--samples must be an integer > 0, got {args.samples}")
-    if not (0 < args.width <= 1):
-        raise ParameterError(f"--width must be in (0, 1], got {args.width}")
     workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
     out = Path(args.out)
     runs = [(args.width, out)]

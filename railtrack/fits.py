@@ -11,7 +11,7 @@ from .equilibrium import equilibrium_of
 from .errors import ParameterError, StaleFitError
 from .receptance import rail_receptance
 from .statespace import StateSpace, fit_receptance
-from .track import PAD_NAMES, pad_position
+from .track import PAD_NAMES
 
 __all__ = ["FIT_BAND", "fits_dir", "make_fit", "fit_document", "write_fit", "load_fit",
            "model_of"]
@@ -26,7 +26,6 @@ def fits_dir(params):
 
 def make_fit(params, pad):
     """Fit the causal receptance of one pad variant; returns ``(ReceptanceFit, Equilibrium)``."""
-    pad_position(pad)
     eq = equilibrium_of(params, pad)
 
     def alpha(f):

@@ -158,19 +158,8 @@ def _fig_spectra(p, out):
         a.grid(alpha=0.3, which="both")
         a.legend(fontsize=8)
     files = [save(fig, out / "fig17_band_spectra.png")]
-    fig, ax = new_figure(1, 3, figsize=(14, 4.2))
-    for a, (k, lab) in zip(ax, keys):
-        for name in ("soft", "stiff"):
-            a.plot(s[name].band_centre,
-                   band_ratio_db(getattr(s[name], k), getattr(s["medium"], k)), "o-", ms=3,
-                   color=COLOURS[name], label=f"{name} / medium")
-        a.set(xlabel="1/3-octave band centre (Hz)", ylabel="level ratio (dB)",
-              title=f"{lab.split(' (')[0]} (Fig. 18)")
-        band_axis(a)
-        a.axhline(0, color="k", lw=0.5)
-        a.grid(alpha=0.3, which="both")
-        a.legend(fontsize=8)
-    files.append(save(fig, out / "fig18_band_ratios.png"))
+    files.append(plot_pad_ratios(p, out / "fig18_band_ratios.png", ("hysteretic",),
+                                 title_suffix=" (Fig. 18)"))
     return files
 
 
@@ -218,20 +207,20 @@ def plot_comparison(cmp, path):
     return save(fig, path)
 
 
-def plot_pad_ratios(p, path, damping=("causal", "hysteretic")):
+def plot_pad_ratios(p, path, damping=("causal", "hysteretic"), title_suffix=""):
     """Band-level ratios soft/medium and stiff/medium (frequency domain), dB."""
     keys = ("wheel_velocity_rms", "rail_velocity_rms", "contact_force_rms")
     fig, ax = new_figure(1, 3, figsize=(14, 4.2))
-    for law, ls in zip(damping, ("-", "--")):
+    for law, ls in zip(damping, ("o-", "s--")):
         s = {name: band_spectra(p, name, law) for name in PADS}
         for a, k in zip(ax, keys):
             for name in ("soft", "stiff"):
                 a.plot(s[name].band_centre, band_ratio_db(getattr(s[name], k),
                                                           getattr(s["medium"], k)),
-                       ls, color=COLOURS[name], label=f"{name}/medium, {law}")
+                       ls, ms=3, color=COLOURS[name], label=f"{name}/medium, {law}")
     for a, k in zip(ax, keys):
         a.set(xlabel="1/3-octave band centre (Hz)", ylabel="level ratio (dB)",
-              title=k.replace("_rms", "").replace("_", " "))
+              title=k.replace("_rms", "").replace("_", " ") + title_suffix)
         band_axis(a)
         a.axhline(0, color="k", lw=0.5)
         a.grid(alpha=0.3, which="both")

@@ -1,6 +1,8 @@
 """Microseconds per FMU step (setReal + doStep + getReal) through fmpy for the PythonFMU and
 the native FMU, and per step of the native FMU in the C host of the tests (no Python in the
 process), against the same fitted model stepped in-process with numpy; prints the ratios.
+Also the native FMU at a load between grid loads (the blend of two fits) and load-scheduled
+(``load_filter_frequency`` = 2 Hz: every grid model of the pad stepped).
 
     python benchmarks/bench_fmu.py
 """
@@ -25,13 +27,15 @@ H = 1e-5
 HOST = Path(__file__).resolve().parent.parent / "tests" / "c_host" / "host.c"
 
 
-def fmu_loop(path, raw=False):
+def fmu_loop(path, raw=False, start=None):
     md = read_model_description(path)
     vr = {v.name: v.valueReference for v in md.modelVariables}
     fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(path),
                     modelIdentifier=md.coSimulation.modelIdentifier, instanceName="bench")
     fmu.instantiate()
     fmu.setupExperiment(startTime=0.0)
+    for name, value in (start or {}).items():
+        fmu.setReal([vr[name]], [value])
     fmu.enterInitializationMode()
     fmu.exitInitializationMode()
     f_in, w_out = [vr["contact_force"]], [vr["rail_displacement"]]
@@ -59,13 +63,13 @@ def fmu_loop(path, raw=False):
     return elapsed / N
 
 
-def host_loop(path, tmp):
+def host_loop(path, tmp, spec="medium"):
     exe = Path(tmp) / "host"
     subprocess.run(["cc", "-std=c99", "-O2", "-D_POSIX_C_SOURCE=199309L",
                     f"-I{fmi_header_dir()}", str(HOST), "-o", str(exe), "-ldl"], check=True)
     md = read_model_description(path)
     lib = Path(extract(path)) / "binaries" / "linux64" / "RailTrackNative.so"
-    out = subprocess.run([str(exe), "2", str(lib), md.guid, "medium", "bench", str(N_HOST)],
+    out = subprocess.run([str(exe), "2", str(lib), md.guid, spec, "bench", str(N_HOST)],
                          env={}, capture_output=True, text=True, check=True).stdout
     return float(out.split()[0]) * 1e-9
 
@@ -90,12 +94,20 @@ def main():
         t_py_raw = fmu_loop(str(paths["python"]), raw=True)
         t_nat_raw = fmu_loop(str(paths["native"]), raw=True)
         t_host = host_loop(str(paths["native"]), tmp)
+        t_host_blend = host_loop(str(paths["native"]), tmp, "medium@55000@0")
+        t_host_sched = host_loop(str(paths["native"]), tmp, "medium@100000@2")
+        t_nat_sched_raw = fmu_loop(str(paths["native"]), raw=True,
+                                   start={"load_filter_frequency": 2.0})
     t_np = numpy_loop(load_fit(params, "medium"))
     print(f"PythonFMU step (set+doStep+get via fmpy):   {t_py * 1e6:8.3f} us")
     print(f"native FMU step (set+doStep+get via fmpy):  {t_nat * 1e6:8.3f} us")
     print(f"PythonFMU step, fmpy raw fmi2* calls:       {t_py_raw * 1e6:8.3f} us")
     print(f"native FMU step, fmpy raw fmi2* calls:      {t_nat_raw * 1e6:8.3f} us")
     print(f"native FMU step in the C host:              {t_host * 1e6:8.3f} us")
+    print(f"native FMU at 55 kN (blend), C host:        {t_host_blend * 1e6:8.3f} us")
+    print(f"native FMU scheduled (2 Hz), C host:        {t_host_sched * 1e6:8.3f} us")
+    print(f"native FMU scheduled, fmpy raw fmi2* calls: {t_nat_sched_raw * 1e6:8.3f} us")
+    print(f"ratio scheduled / fixed 100 kN (C host):    {t_host_sched / t_host:8.2f}")
     print(f"in-process numpy step:                      {t_np * 1e6:8.3f} us")
     print(f"ratio PythonFMU / native (fmpy):            {t_py / t_nat:8.2f}")
     print(f"ratio PythonFMU via fmpy / in-process:      {t_py / t_np:8.2f}")

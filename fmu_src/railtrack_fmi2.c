@@ -85,7 +85,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     c->logging = loggingOn ? 1 : 0;
     strncpy(c->name, instanceName ? instanceName : "", sizeof c->name - 1);
     c->name[sizeof c->name - 1] = '\0';
-    rt_init(&c->m, log_cb, c);
+    rt_init(&c->m, log_cb, c, c->type == fmi2ModelExchange);
     return c;
 }
 
@@ -154,7 +154,7 @@ fmi2Status fmi2Terminate(fmi2Component comp)
 fmi2Status fmi2Reset(fmi2Component comp)
 {
     COMPONENT(Reset)
-    rt_init(&c->m, log_cb, c);
+    rt_init(&c->m, log_cb, c, c->type == fmi2ModelExchange);
     return fmi2OK;
 }
 

@@ -76,7 +76,7 @@ static component *instantiate(fmi3String instanceName, fmi3String token,
     c->logger = logger;
     c->me = me;
     c->logging = loggingOn ? 1 : 0;
-    rt_init(&c->m, log_cb, c);
+    rt_init(&c->m, log_cb, c, c->me);
     return c;
 }
 
@@ -190,7 +190,7 @@ fmi3Status fmi3Terminate(fmi3Instance instance)
 fmi3Status fmi3Reset(fmi3Instance instance)
 {
     COMPONENT()
-    rt_init(&c->m, log_cb, c);
+    rt_init(&c->m, log_cb, c, c->me);
     return fmi3OK;
 }
 

@@ -7,7 +7,7 @@
 #define RT_FITS_DATA
 #include "railtrack_model.h"
 
-static const char RT_SERIAL_MAGIC[8] = {'R', 'T', 'R', 'K', 'S', 'T', '0', '1'};
+static const char RT_SERIAL_MAGIC[8] = {'R', 'T', 'R', 'K', 'S', 'T', '0', '2'};
 
 void rt_log(rt_instance *m, int status, const char *category, const char *fmt, ...)
 {
@@ -20,9 +20,148 @@ void rt_log(rt_instance *m, int status, const char *category, const char *fmt, .
     m->log(m->log_ctx, status, category, m->msg);
 }
 
-static const rt_fit *default_fit(void)
+/* ---- the pads' grids: blend weights and the static curve ------------------------------ */
+
+static int find_pad(const char *name)
 {
-    return &RT_FITS[RT_DEFAULT_FIT];
+    for (int i = 0; i < RT_N_PADS; i++)
+        if (strcmp(RT_PADS[i].pad, name) == 0)
+            return i;
+    return -1;
+}
+
+#if RT_MAX_GRID > 1
+/* interval j (0-based within the pad) holding F: the last grid load <= F, within 0..count-2 */
+static int interval(const rt_pad *pad, double F)
+{
+    const rt_fit *g = &RT_FITS[pad->first];
+    int lo = 0, hi = pad->count;      /* bisect_right: first index with load > F */
+    while (lo < hi) {
+        int mid = (lo + hi) / 2;
+        if (F < g[mid].static_load)
+            hi = mid;
+        else
+            lo = mid + 1;
+    }
+    lo -= 1;
+    if (lo > pad->count - 2)
+        lo = pad->count - 2;
+    return lo < 0 ? 0 : lo;
+}
+#endif
+
+/* railtrack.loadfits.blend_weights: (j, lam), lam linear in sqrt(F - o_j), clipped to [0, 1]
+ * (a pad with one fit, as every multi-port FMU's: j = 0, lam = 0) */
+static int blend(const rt_pad *pad, double F, double *lam)
+{
+#if RT_MAX_GRID > 1
+    if (pad->count >= 2) {
+        const rt_fit *g = &RT_FITS[pad->first];
+        const int j = interval(pad, F);
+        const double o = g[j].origin;
+        const double ra = sqrt(g[j].static_load - o), rb = sqrt(g[j + 1].static_load - o);
+        const double l = (sqrt(F - o > 0.0 ? F - o : 0.0) - ra) / (rb - ra);
+        *lam = l < 0.0 ? 0.0 : (l > 1.0 ? 1.0 : l);
+        return j;
+    }
+#endif
+    (void)pad;
+    (void)F;
+    *lam = 0.0;
+    return 0;
+}
+
+/* w0(F) of port p and (slope != NULL) dw0/dF: cubic Hermite through the grid's w0 with the
+ * slopes dw0/dF, linear outside (railtrack.loadfits.LoadFits.static_deflection) */
+static double static_curve(const rt_pad *pad, double F, int p, double *slope)
+{
+    const rt_fit *g = &RT_FITS[pad->first];
+#if RT_MAX_GRID > 1
+    const int n = pad->count;
+    if (n >= 2) {
+        int j;
+        double a, h, t, t2, t3;
+        if (F < g[0].static_load || F > g[n - 1].static_load) {
+            const rt_fit *e = F < g[0].static_load ? &g[0] : &g[n - 1];
+            if (slope)
+                *slope = e->static_compliance;
+            return e->static_deflection[p] + e->static_compliance * (F - e->static_load);
+        }
+        j = interval(pad, F);
+        a = g[j].static_load;
+        h = g[j + 1].static_load - a;
+        t = (F - a) / h;
+        if (slope)
+            *slope = ((6.0 * t * t - 6.0 * t) * g[j].static_deflection[p]
+                      + (3.0 * t * t - 4.0 * t + 1.0) * h * g[j].static_compliance
+                      + (6.0 * t - 6.0 * t * t) * g[j + 1].static_deflection[p]
+                      + (3.0 * t * t - 2.0 * t) * h * g[j + 1].static_compliance) / h;
+        if (t == 0.0)
+            return g[j].static_deflection[p];     /* a grid load: its w0 exactly */
+        if (t == 1.0)
+            return g[j + 1].static_deflection[p];
+        t2 = t * t;
+        t3 = t2 * t;
+        return (2.0 * t3 - 3.0 * t2 + 1.0) * g[j].static_deflection[p]
+            + (t3 - 2.0 * t2 + t) * h * g[j].static_compliance
+            + (3.0 * t2 - 2.0 * t3) * g[j + 1].static_deflection[p]
+            + (t3 - t2) * h * g[j + 1].static_compliance;
+    }
+#endif
+    (void)F;
+    if (slope)
+        *slope = 0.0;
+    return g[0].static_deflection[p];
+}
+
+/* the fits of the fixed-load blend at F: *first (RT_FITS index), count 1 or 2, weights */
+static int fixed_blend(const rt_pad *pad, double F, int *first, double weight[2])
+{
+    double lam;
+    int j = blend(pad, F, &lam);
+    if (lam == 0.0 || lam == 1.0) {
+        *first = pad->first + j + (lam == 1.0 ? 1 : 0);
+        weight[0] = 1.0;
+        weight[1] = 0.0;
+        return 1;
+    }
+    *first = pad->first + j;
+    weight[0] = 1.0 - lam;
+    weight[1] = lam;
+    return 2;
+}
+
+/* the pad and load the calculated parameters describe: the selected ones, else the pad set
+ * (or the default) at static_load clamped to its range */
+static const rt_pad *shown_pad(const rt_instance *m, double *F)
+{
+    const rt_pad *pad = m->pad;
+    if (pad) {
+        *F = m->d.static_load;
+        return pad;
+    }
+    {
+        int i = find_pad(m->d.pad);
+        pad = &RT_PADS[i < 0 ? RT_DEFAULT_PAD : i];
+    }
+    *F = m->d.static_load;
+    if (!(*F >= pad->load_min && *F <= pad->load_max))
+        *F = pad->nominal;
+    return pad;
+}
+
+static int blend_order(const rt_pad *pad, double F)
+{
+    int first, n;
+    double w[2];
+    n = fixed_blend(pad, F, &first, w);
+#if RT_MAX_GRID > 1
+    if (n == 2)
+        return RT_FITS[first].order + RT_FITS[first + 1].order;
+#else
+    (void)n;
+#endif
+    return RT_FITS[first].order;
 }
 
 int rt_port_vr(unsigned vr, int *port)
@@ -51,84 +190,137 @@ int rt_port_vr(unsigned vr, int *port)
     return flows[k % 6];
 }
 
-void rt_init(rt_instance *m, rt_log_fn log, void *log_ctx)
+void rt_init(rt_instance *m, rt_log_fn log, void *log_ctx, int me)
 {
-    const rt_fit *f = default_fit();
+    const rt_pad *pad = &RT_PADS[RT_DEFAULT_PAD];
     memset(m, 0, sizeof *m);
     m->log = log;
     m->log_ctx = log_ctx;
-    strcpy(m->d.pad, f->pad);
-    m->d.fit_index = -1;
-    m->d.static_load = f->static_load;
+    m->me = me;
+    strcpy(m->d.pad, pad->pad);
+    m->d.pad_index = -1;
+    m->d.static_load = pad->nominal;
+    m->d.filter_hz = 0.0;
     for (int p = 0; p < RT_NP; p++) {
-        m->d.u[0][p] = f->static_load;
-        m->d.disp[p] = f->static_deflection[p];
+        m->d.u[0][p] = pad->nominal;
+        m->d.disp[p] = static_curve(pad, pad->nominal, p, NULL);
     }
     m->d.phase = RT_INSTANTIATED;
-    m->fit = NULL;
+    m->pad = NULL;
+    m->key[0] = -1.0;
     for (int i = 0; i < RT_CACHE; i++)
         m->cache[i].h = -1.0;
 }
 
-/* derived data of the active fit: C A, C B; the coefficient cache is cleared */
-static void activate(rt_instance *m, int index)
+/* derived data of d.pad_index, d.static_load, d.filter_hz: the active fits, their blocks,
+ * C A and C B, the static deflection; the coefficient cache is cleared */
+static void activate(rt_instance *m)
 {
-    const rt_fit *f = &RT_FITS[index];
-    m->fit = f;
-    m->d.fit_index = index;
-    memset(m->CA, 0, sizeof m->CA);
-    memset(m->CB, 0, sizeof m->CB);
+    const rt_pad *pad = &RT_PADS[m->d.pad_index];
+    double F = m->d.static_load;
+    int off = 0;
+    m->pad = pad;
+    m->scheduled = RT_NP == 1 && m->d.filter_hz > 0.0;
+    m->wc = m->scheduled ? 2.0 * acos(-1.0) * m->d.filter_hz : 0.0;   /* rad/s */
+    if (m->scheduled) {
+        m->first = pad->first;
+        m->n_models = pad->count;
+        for (int k = 0; k < RT_MODELS; k++)
+            m->weight[k] = 0.0;
+    } else {
+        double w[2];
+        m->n_models = fixed_blend(pad, F, &m->first, w);
+        m->weight[0] = w[0];
+        m->weight[1] = w[1];
+    }
+    m->order = blend_order(pad, F);
     for (int p = 0; p < RT_NP; p++)
+        m->w0[p] = static_curve(pad, F, p, NULL);
+    memset(m->CB, 0, sizeof m->CB);
+    m->n_blk = 0;
+    for (int s = 0; s < m->n_models; s++) {
+        const rt_fit *f = &RT_FITS[m->first + s];
         for (int k = 0; k < f->n_blocks; k++) {
             const rt_block *b = &f->blocks[k];
-            if (b->two) {
-                /* x1' = a x1 + b x2, x2' = -b x1 + a x2 */
-                m->CA[p][b->index] = b->C1[p] * b->a - b->C2[p] * b->b;
-                m->CA[p][b->index + 1] = b->C1[p] * b->b + b->C2[p] * b->a;
-                for (int q = 0; q < RT_NP; q++)
-                    m->CB[p][q] += b->C1[p] * b->B1[q] + b->C2[p] * b->B2[q];
-            } else {
-                m->CA[p][b->index] = b->C1[p] * b->a;
-                for (int q = 0; q < RT_NP; q++)
-                    m->CB[p][q] += b->C1[p] * b->B1[q];
+            rt_blk *e = &m->blk[m->n_blk++];
+            e->b = b;
+            e->model = s;
+            e->i = off + b->index;
+            for (int p = 0; p < RT_NP; p++) {
+                if (b->two) {
+                    /* x1' = a x1 + b x2, x2' = -b x1 + a x2 */
+                    e->CA[p][0] = b->C1[p] * b->a - b->C2[p] * b->b;
+                    e->CA[p][1] = b->C1[p] * b->b + b->C2[p] * b->a;
+                    for (int q = 0; q < RT_NP; q++)
+                        m->CB[s][p][q] += b->C1[p] * b->B1[q] + b->C2[p] * b->B2[q];
+                } else {
+                    e->CA[p][0] = b->C1[p] * b->a;
+                    e->CA[p][1] = 0.0;
+                    for (int q = 0; q < RT_NP; q++)
+                        m->CB[s][p][q] += b->C1[p] * b->B1[q];
+                }
             }
         }
+        off += f->order;
+    }
+    m->key[0] = (double)m->d.pad_index;
+    m->key[1] = m->d.static_load;
+    m->key[2] = m->d.filter_hz;
     for (int i = 0; i < RT_CACHE; i++)
         m->cache[i].h = -1.0;
 }
+
+static void sched_outputs(rt_instance *m);
 
 int rt_select(rt_instance *m)
 {
-    int found = -1, pad_known = 0;
+    int pi;
+    const rt_pad *pad;
+    double F = m->d.static_load;
     if (m->d.pad_too_long) {
         rt_log(m, RT_ERROR, "logStatusError",
                "unknown pad (name longer than %d characters); allowed: %s", RT_PAD_LEN - 1,
                RT_PAD_NAMES);
         return RT_ERROR;
     }
-    for (int i = 0; i < RT_N_FITS; i++)
-        if (strcmp(RT_FITS[i].pad, m->d.pad) == 0)
-            pad_known = 1;
-    if (!pad_known) {
+    pi = find_pad(m->d.pad);
+    if (pi < 0) {
         rt_log(m, RT_ERROR, "logStatusError", "unknown pad '%s'; allowed: %s", m->d.pad,
                RT_PAD_NAMES);
         return RT_ERROR;
     }
-    if (!isfinite(m->d.static_load)) {
-        rt_log(m, RT_ERROR, "logStatusError", "static_load must be finite, got %g N",
-               m->d.static_load);
+    pad = &RT_PADS[pi];
+    if (!isfinite(F)) {
+        rt_log(m, RT_ERROR, "logStatusError", "static_load must be finite, got %g N", F);
         return RT_ERROR;
     }
-    for (int i = 0; i < RT_N_FITS; i++) {
-        const rt_fit *f = &RT_FITS[i];
-        if (strcmp(f->pad, m->d.pad) == 0
-            && fabs(m->d.static_load - f->static_load) <= 1e-9 * f->static_load)
-            found = i;
-    }
-    if (found < 0) {
+    if (pad->count < 2) {
+        /* one fit: its load only */
+        if (!(fabs(F - pad->nominal) <= 1e-9 * pad->nominal)) {
+            rt_log(m, RT_ERROR, "logStatusError",
+                   "static_load = %.17g N is outside the loads this FMU serves (%.17g to "
+                   "%.17g N)", F, RT_STATIC_LOAD_MIN, RT_STATIC_LOAD_MAX);
+            return RT_ERROR;
+        }
+        F = m->d.static_load = pad->nominal;
+    } else if (!(F >= pad->load_min && F <= pad->load_max)) {
         rt_log(m, RT_ERROR, "logStatusError",
-               "static_load = %.17g N is outside the loads this FMU serves (%.17g to %.17g N)",
-               m->d.static_load, RT_STATIC_LOAD_MIN, RT_STATIC_LOAD_MAX);
+               "static_load = %.17g N is outside the loads pad '%s' serves: allowed %.17g "
+               "to %.17g N (every pad: %.17g to %.17g N)", F, pad->pad, pad->load_min,
+               pad->load_max, RT_STATIC_LOAD_MIN, RT_STATIC_LOAD_MAX);
+        return RT_ERROR;
+    }
+    if (!(m->d.filter_hz >= 0.0 && m->d.filter_hz <= RT_FILTER_MAX)) {
+        rt_log(m, RT_ERROR, "logStatusError",
+               "load_filter_frequency = %g Hz is outside its range: allowed 0 to %g Hz",
+               m->d.filter_hz, RT_FILTER_MAX);
+        return RT_ERROR;
+    }
+    if (m->me && m->d.filter_hz > 0.0) {
+        rt_log(m, RT_ERROR, "logStatusError",
+               "load_filter_frequency = %g Hz: model exchange supports only 0 (the fixed-load "
+               "model at static_load); the load-scheduled model is co-simulation only",
+               m->d.filter_hz);
         return RT_ERROR;
     }
     for (int k = 0; k < 4; k++)
@@ -144,11 +336,22 @@ int rt_select(rt_instance *m)
                            names[k], p + 1, m->d.u[k][p]);
                 return RT_ERROR;
             }
-    if (m->fit != &RT_FITS[found]) {
-        activate(m, found);
+    for (int p = 0; p < RT_NP; p++)
+        if (!m->d.force_set[p])
+            m->d.u[0][p] = F;   /* never set: at rest in equilibrium under static_load */
+    m->d.pad_index = pi;
+    if (m->key[0] != (double)pi || m->key[1] != F || m->key[2] != m->d.filter_hz
+        || !m->pad) {
+        activate(m);
         memset(m->d.x, 0, sizeof m->d.x);
+        m->d.xf[0] = F;
+        m->d.xf[1] = 0.0;
+        m->d.warned = 0;
     }
-    rt_me_outputs(m);
+    if (m->scheduled)
+        sched_outputs(m);
+    else
+        rt_me_outputs(m);
     return RT_OK;
 }
 
@@ -212,23 +415,28 @@ static void phis(cplx z, cplx *ez, cplx phi[4])
 
 static const rt_coeffs *coeffs(rt_instance *m, double h)
 {
-    const rt_fit *f = m->fit;
     rt_coeffs *c;
+    const double wc = m->wc;
     for (int i = 0; i < RT_CACHE; i++)
         if (m->cache[i].h == h)
             return &m->cache[i];
     c = &m->cache[m->cache_next];
     m->cache_next = (m->cache_next + 1) % RT_CACHE;
-    for (int k = 0; k < f->n_blocks; k++) {
-        const rt_block *b = &f->blocks[k];
+    c->ef = exp(-wc * h);
+    for (int k = 0; k < m->n_blk; k++) {
+        const rt_block *b = m->blk[k].b;
         cplx z = {b->a * h, -b->b * h};        /* mu = a - i b */
         cplx ez, phi[4];
         phis(z, &ez, phi);
         c->E[k][0] = ez.re;
         c->E[k][1] = ez.im;
+        if (m->scheduled) {
+            cplx zn = {(b->a + wc) * h, -b->b * h}, en;   /* nu = mu + wc */
+            phis(zn, &en, phi);
+        }
         for (int p = 0; p < RT_NP; p++) {
             cplx beta = {b->B1[p], b->two ? b->B2[p] : 0.0};
-            double hk = h;
+            double hk = m->scheduled ? h * c->ef : h;
             for (int j = 0; j < 4; j++) {
                 cplx g = cmul(beta, phi[j]);
                 c->G[k][p][j][0] = g.re * hk;
@@ -243,13 +451,10 @@ static const rt_coeffs *coeffs(rt_instance *m, double h)
 
 /* ---- co-simulation -------------------------------------------------------------------- */
 
-int rt_do_step(rt_instance *m, double t, double h)
+static int check_step(rt_instance *m, double t, double h)
 {
-    const rt_fit *f = m->fit;
-    const rt_coeffs *c;
-    double u[4][RT_NP], y[RT_NP], v[RT_NP], tol;
-    int held = 1;
-    if (m->d.phase != RT_RUNNING || !f) {
+    double tol;
+    if (m->d.phase != RT_RUNNING || !m->pad) {
         rt_log(m, RT_DISCARD, "logStatusDiscard",
                "doStep refused: the FMU is not initialised (exitInitializationMode failed "
                "or was not called)");
@@ -288,19 +493,104 @@ int rt_do_step(rt_instance *m, double t, double h)
                            suffix, p + 1, m->d.u[k][p]);
                 return RT_DISCARD;
             }
+    if (m->scheduled && (m->d.u[1][0] != 0.0 || m->d.u[2][0] != 0.0 || m->d.u[3][0] != 0.0)) {
+        rt_log(m, RT_DISCARD, "logStatusDiscard",
+               "doStep refused: with load_filter_frequency > 0 the force is held over the "
+               "step: contact_force_rate, _rate2, _rate3 must be 0");
+        return RT_DISCARD;
+    }
+    return RT_OK;
+}
+
+/* scheduled outputs at the current Fm: w0(Fm) + sum_i lam_i y_i, and the velocity
+ * w0'(Fm) Fm' + sum_i lam_i C_i (A_i x_i + B_i (F - Fm)) */
+static void sched_outputs(rt_instance *m)
+{
+    const rt_pad *pad = m->pad;
+    double lam, slope, y[2] = {0.0, 0.0}, v[2] = {0.0, 0.0}, u, w0;
+    const double Fm = m->d.xf[0];
+    int j = blend(pad, Fm, &lam), k;
+    for (k = 0; k < m->n_blk && m->blk[k].model < j; k++)
+        ;
+    for (; k < m->n_blk && m->blk[k].model <= j + 1; k++) {
+        const rt_blk *e = &m->blk[k];
+        const int s = e->model - j, i = e->i;
+        y[s] += e->b->C1[0] * m->d.x[i];
+        v[s] += e->CA[0][0] * m->d.x[i];
+        if (e->b->two) {
+            y[s] += e->b->C2[0] * m->d.x[i + 1];
+            v[s] += e->CA[0][1] * m->d.x[i + 1];
+        }
+    }
+    u = m->d.u[0][0] - Fm;
+    w0 = static_curve(pad, Fm, 0, &slope);
+    m->d.disp[0] = w0 + ((1.0 - lam) * y[0] + lam * y[1]);
+    m->d.vel[0] = slope * m->d.xf[1]
+        + (1.0 - lam) * (v[0] + m->CB[j][0][0] * u)
+        + lam * (pad->count > 1 ? v[1] + m->CB[j + 1][0][0] * u : 0.0);
+}
+
+static int sched_step(rt_instance *m, double h)
+{
+    const rt_coeffs *c = coeffs(m, h);
+    const double wc = m->wc;
+    const double F = m->d.u[0][0];
+    const double d0 = m->d.xf[0] - F, v0 = m->d.xf[1], q = v0 + wc * d0;
+    const rt_pad *pad = m->pad;
+    for (int k = 0; k < m->n_blk; k++) {
+        const rt_blk *e = &m->blk[k];
+        const int i = e->i;
+        const double g1 = c->G[k][0][0][0] * d0 + c->G[k][0][1][0] * q;
+        const double g2 = c->G[k][0][0][1] * d0 + c->G[k][0][1][1] * q;
+        if (e->b->two) {
+            double x1 = m->d.x[i], x2 = m->d.x[i + 1];
+            m->d.x[i] = c->E[k][0] * x1 - c->E[k][1] * x2 - g1;
+            m->d.x[i + 1] = c->E[k][0] * x2 + c->E[k][1] * x1 - g2;
+        } else {
+            m->d.x[i] = c->E[k][0] * m->d.x[i] - g1;
+        }
+    }
+    /* the filter: d = Fm - F decays as (d0 + q s) e^{-wc s} */
+    m->d.xf[0] = F + (d0 + q * h) * c->ef;
+    m->d.xf[1] = (v0 - wc * q * h) * c->ef;
+    sched_outputs(m);
+    if (!m->d.warned && (m->d.xf[0] < pad->load_min || m->d.xf[0] > pad->load_max)) {
+        m->d.warned = 1;
+        rt_log(m, RT_WARNING, "logStatusWarning",
+               "load-scheduled: the filtered load %.6g N at t = %.9g s left the range pad "
+               "'%s' serves (%.6g to %.6g N): the blend stays at the end fit (warned once)",
+               m->d.xf[0], m->d.time + h, pad->pad, pad->load_min, pad->load_max);
+    }
+    return RT_OK;
+}
+
+int rt_do_step(rt_instance *m, double t, double h)
+{
+    const rt_coeffs *c;
+    double u[4][RT_NP], y[RT_MODELS][RT_NP], v[RT_MODELS][RT_NP];
+    int held = 1, s = check_step(m, t, h);
+    if (s != RT_OK)
+        return s;
+    if (m->scheduled) {
+        s = sched_step(m, h);
+        m->d.time = t + h;
+        return s;
+    }
     c = coeffs(m, h);
     for (int p = 0; p < RT_NP; p++) {
-        u[0][p] = m->d.u[0][p] - f->static_load;
+        u[0][p] = m->d.u[0][p] - m->d.static_load;
         for (int k = 1; k < 4; k++) {
             u[k][p] = m->d.u[k][p];
             if (u[k][p] != 0.0)
                 held = 0;
         }
-        y[p] = v[p] = 0.0;
+        for (int r = 0; r < m->n_models; r++)
+            y[r][p] = v[r][p] = 0.0;
     }
-    for (int k = 0; k < f->n_blocks; k++) {
-        const rt_block *b = &f->blocks[k];
-        const int i = b->index;
+    for (int k = 0; k < m->n_blk; k++) {
+        const rt_blk *e = &m->blk[k];
+        const rt_block *b = e->b;
+        const int i = e->i, r = e->model;
         double g1 = 0.0, g2 = 0.0;
         for (int p = 0; p < RT_NP; p++) {
             if (held) {
@@ -320,25 +610,30 @@ int rt_do_step(rt_instance *m, double t, double h)
             m->d.x[i] = n1;
             m->d.x[i + 1] = n2;
             for (int p = 0; p < RT_NP; p++) {
-                y[p] += b->C1[p] * n1 + b->C2[p] * n2;
-                v[p] += m->CA[p][i] * n1 + m->CA[p][i + 1] * n2;
+                y[r][p] += b->C1[p] * n1 + b->C2[p] * n2;
+                v[r][p] += e->CA[p][0] * n1 + e->CA[p][1] * n2;
             }
         } else {
             double n1 = c->E[k][0] * m->d.x[i] + g1;
             m->d.x[i] = n1;
             for (int p = 0; p < RT_NP; p++) {
-                y[p] += b->C1[p] * n1;
-                v[p] += m->CA[p][i] * n1;
+                y[r][p] += b->C1[p] * n1;
+                v[r][p] += e->CA[p][0] * n1;
             }
         }
     }
     for (int p = 0; p < RT_NP; p++) {
-        double vel = v[p];
-        m->d.disp[p] = f->static_deflection[p] + y[p];
-        /* velocity at the end of the step: the forces there are the cubics' end values */
-        for (int q = 0; q < RT_NP; q++)
-            vel += m->CB[p][q] * (u[0][q] + h * (u[1][q] + h * (0.5 * u[2][q]
-                                                               + h * u[3][q] / 6.0)));
+        double disp = 0.0, vel = 0.0;
+        for (int r = 0; r < m->n_models; r++) {
+            double vr = v[r][p];
+            /* velocity at the end of the step: the forces there are the cubics' end values */
+            for (int q = 0; q < RT_NP; q++)
+                vr += m->CB[r][p][q] * (u[0][q] + h * (u[1][q] + h * (0.5 * u[2][q]
+                                                                     + h * u[3][q] / 6.0)));
+            disp += m->weight[r] * y[r][p];
+            vel += m->weight[r] * vr;
+        }
+        m->d.disp[p] = m->w0[p] + disp;
         m->d.vel[p] = vel;
     }
     m->d.time = t + h;
@@ -349,42 +644,56 @@ int rt_do_step(rt_instance *m, double t, double h)
 
 void rt_me_outputs(rt_instance *m)
 {
-    const rt_fit *f = m->fit ? m->fit : default_fit();
-    for (int p = 0; p < RT_NP; p++) {
-        double y = 0.0, v = 0.0;
-        if (!m->fit) {
-            m->d.disp[p] = f->static_deflection[p];
+    if (!m->pad) {
+        double F;
+        const rt_pad *pad = shown_pad(m, &F);
+        for (int p = 0; p < RT_NP; p++) {
+            m->d.disp[p] = static_curve(pad, F, p, NULL);
             m->d.vel[p] = 0.0;
-            continue;
         }
-        for (int i = 0; i < RT_NX; i++)
-            v += m->CA[p][i] * m->d.x[i];
-        for (int k = 0; k < f->n_blocks; k++) {
-            const rt_block *b = &f->blocks[k];
-            y += b->C1[p] * m->d.x[b->index];
-            if (b->two)
-                y += b->C2[p] * m->d.x[b->index + 1];
+        return;
+    }
+    if (m->scheduled) {
+        sched_outputs(m);
+        return;
+    }
+    for (int p = 0; p < RT_NP; p++) {
+        double y[RT_MODELS], v[RT_MODELS], disp = 0.0, vel = 0.0;
+        for (int r = 0; r < m->n_models; r++)
+            y[r] = v[r] = 0.0;
+        for (int k = 0; k < m->n_blk; k++) {
+            const rt_blk *e = &m->blk[k];
+            const int i = e->i, r = e->model;
+            v[r] += e->CA[p][0] * m->d.x[i];
+            y[r] += e->b->C1[p] * m->d.x[i];
+            if (e->b->two) {
+                v[r] += e->CA[p][1] * m->d.x[i + 1];
+                y[r] += e->b->C2[p] * m->d.x[i + 1];
+            }
         }
-        m->d.disp[p] = f->static_deflection[p] + y;
-        for (int q = 0; q < RT_NP; q++)
-            v += m->CB[p][q] * (m->d.u[0][q] - f->static_load);
-        m->d.vel[p] = v;
+        for (int r = 0; r < m->n_models; r++) {
+            for (int q = 0; q < RT_NP; q++)
+                v[r] += m->CB[r][p][q] * (m->d.u[0][q] - m->d.static_load);
+            disp += m->weight[r] * y[r];
+            vel += m->weight[r] * v[r];
+        }
+        m->d.disp[p] = m->w0[p] + disp;
+        m->d.vel[p] = vel;
     }
 }
 
 void rt_derivatives(const rt_instance *m, double *dx)
 {
-    const rt_fit *f = m->fit;
     double u0[RT_NP];
     for (int i = 0; i < RT_NX; i++)
         dx[i] = 0.0;
-    if (!f)
+    if (!m->pad || m->scheduled)
         return;
     for (int p = 0; p < RT_NP; p++)
-        u0[p] = m->d.u[0][p] - f->static_load;
-    for (int k = 0; k < f->n_blocks; k++) {
-        const rt_block *b = &f->blocks[k];
-        const int i = b->index;
+        u0[p] = m->d.u[0][p] - m->d.static_load;
+    for (int k = 0; k < m->n_blk; k++) {
+        const rt_block *b = m->blk[k].b;
+        const int i = m->blk[k].i;
         double s1 = b->B1[0] * u0[0], s2 = b->B2[0] * u0[0];
         for (int p = 1; p < RT_NP; p++) {
             s1 += b->B1[p] * u0[p];
@@ -406,39 +715,51 @@ int rt_set_real(rt_instance *m, unsigned vr, double value)
     int port, kind = rt_port_vr(vr, &port);
     if (kind >= RT_P_FORCE && kind <= RT_P_RATE3) {
         m->d.u[kind][port] = value;
+        if (kind == RT_P_FORCE)
+            m->d.force_set[port] = 1;
         return RT_OK;
     }
-    switch (vr) {
-    case RT_VR_STATIC_LOAD:
+    if (vr == RT_VR_STATIC_LOAD || (RT_NP == 1 && vr == RT_VR_FILTER)) {
+        const int load = vr == RT_VR_STATIC_LOAD;
         if (m->d.phase >= RT_RUNNING) {
             rt_log(m, RT_ERROR, "logStatusError",
-                   "static_load is a fixed parameter: it cannot be set after initialisation "
-                   "(kept %.17g N)", m->d.static_load);
+                   "%s is a fixed parameter: it cannot be set after initialisation "
+                   "(kept %.17g %s)", load ? "static_load" : "load_filter_frequency",
+                   load ? m->d.static_load : m->d.filter_hz, load ? "N" : "Hz");
             return RT_ERROR;
         }
-        m->d.static_load = value;
+        if (load)
+            m->d.static_load = value;
+        else
+            m->d.filter_hz = value;
         return RT_OK;
-    default:
-        if (vr >= RT_VR_STATE0 && vr < RT_VR_END) {
+    }
+    if (vr >= RT_VR_STATE0 && vr < RT_VR_END) {
+        rt_log(m, RT_ERROR, "logStatusError",
+               "value reference %u is a state or derivative: set states with "
+               "SetContinuousStates", vr);
+        return RT_ERROR;
+    }
+    if (vr < RT_VR_TIME) {
+        if (RT_NP == 1)
             rt_log(m, RT_ERROR, "logStatusError",
-                   "value reference %u is a state or derivative: set states with "
-                   "SetContinuousStates", vr);
-            return RT_ERROR;
-        }
-        if (vr < RT_VR_TIME) {
+                   "value reference %u is not a settable Real (inputs: 0, 10, 11, 12; "
+                   "parameters: 4, 13)", vr);
+        else
             rt_log(m, RT_ERROR, "logStatusError",
                    "value reference %u is not a settable Real (inputs: 0, 10, 11, 12; "
                    "parameter: 4)", vr);
-            return RT_ERROR;
-        }
-        rt_log(m, RT_ERROR, "logStatusError", "unknown Real value reference %u", vr);
         return RT_ERROR;
     }
+    rt_log(m, RT_ERROR, "logStatusError", "unknown Real value reference %u", vr);
+    return RT_ERROR;
 }
 
 int rt_get_real(rt_instance *m, unsigned vr, double *value)
 {
-    const rt_fit *f = m->fit ? m->fit : default_fit();
+    double F;
+    const rt_pad *pad = shown_pad(m, &F);
+    const rt_fit *f = &RT_FITS[pad->first];
     int port, kind = rt_port_vr(vr, &port);
     switch (kind) {
     case RT_P_FORCE: case RT_P_RATE1: case RT_P_RATE2: case RT_P_RATE3:
@@ -447,12 +768,16 @@ int rt_get_real(rt_instance *m, unsigned vr, double *value)
     case RT_P_DISP: *value = m->d.disp[port]; return RT_OK;
     case RT_P_VEL: *value = m->d.vel[port]; return RT_OK;
     case RT_P_POSITION: *value = f->position[port]; return RT_OK;
-    case RT_P_DEFLECTION: *value = f->static_deflection[port]; return RT_OK;
+    case RT_P_DEFLECTION: *value = static_curve(pad, F, port, NULL); return RT_OK;
     default: break;
+    }
+    if (RT_NP == 1 && vr == RT_VR_FILTER) {
+        *value = m->d.filter_hz;
+        return RT_OK;
     }
     switch (vr) {
     case RT_VR_STATIC_LOAD: *value = m->d.static_load; return RT_OK;
-    case RT_VR_STATIC_DEFLECTION: *value = f->static_deflection[0]; return RT_OK;
+    case RT_VR_STATIC_DEFLECTION: *value = static_curve(pad, F, 0, NULL); return RT_OK;
     case RT_VR_BAND_LOW: *value = f->band_low; return RT_OK;
     case RT_VR_BAND_HIGH: *value = f->band_high; return RT_OK;
     case RT_VR_TIME: *value = m->d.time; return RT_OK;
@@ -497,7 +822,8 @@ int rt_set_string(rt_instance *m, unsigned vr, const char *value)
 
 int rt_get_string(rt_instance *m, unsigned vr, const char **value)
 {
-    const rt_fit *f = m->fit ? m->fit : default_fit();
+    double F;
+    const rt_fit *f = &RT_FITS[shown_pad(m, &F)->first];
     if (vr == RT_VR_PAD) {
         *value = m->d.pad;
         return RT_OK;
@@ -512,9 +838,10 @@ int rt_get_string(rt_instance *m, unsigned vr, const char **value)
 
 int rt_get_integer(rt_instance *m, unsigned vr, int *value)
 {
-    const rt_fit *f = m->fit ? m->fit : default_fit();
+    double F;
+    const rt_pad *pad = shown_pad(m, &F);
     if (vr == RT_VR_ORDER) {
-        *value = f->order;
+        *value = m->pad ? m->order : blend_order(pad, F);
         return RT_OK;
     }
     rt_log(m, RT_ERROR, "logStatusError", "unknown Integer value reference %u", vr);
@@ -525,18 +852,22 @@ int rt_get_integer(rt_instance *m, unsigned vr, int *value)
 
 int rt_set_state_data(rt_instance *m, const rt_data *d)
 {
-    if (d->fit_index >= RT_N_FITS || d->fit_index < -1) {
-        rt_log(m, RT_ERROR, "logStatusError", "FMU state is corrupt (fit index %d)",
-               d->fit_index);
+    if (d->pad_index >= RT_N_PADS || d->pad_index < -1
+        || (d->pad_index >= 0 && !(isfinite(d->static_load) && d->filter_hz >= 0.0
+                                   && d->filter_hz <= RT_FILTER_MAX))) {
+        rt_log(m, RT_ERROR, "logStatusError", "FMU state is corrupt (pad index %d)",
+               d->pad_index);
         return RT_ERROR;
     }
     m->d = *d;
     m->d.pad[RT_PAD_LEN - 1] = '\0';
-    if (d->fit_index >= 0) {
-        if (m->fit != &RT_FITS[d->fit_index])
-            activate(m, d->fit_index);
+    if (d->pad_index >= 0) {
+        if (!m->pad || m->key[0] != (double)d->pad_index || m->key[1] != d->static_load
+            || m->key[2] != d->filter_hz)
+            activate(m);
     } else {
-        m->fit = NULL;
+        m->pad = NULL;
+        m->key[0] = -1.0;
     }
     return RT_OK;
 }

@@ -9,7 +9,19 @@
  *     z(h) = e^{mu h} z(0) + beta sum_k u_k h^{k+1} phi_{k+1}(mu h),
  * phi_j the exponential-integral functions (series for |mu h| < 1, expm1 and the forward
  * recurrence otherwise). The fit numbers come from railtrack_fits.h, generated at build time
- * from models/fits (never edited by hand).
+ * from models/load_fits (one wheel) or models/fits (never edited by hand).
+ *
+ * Any static load F of a pad's range (one wheel): the fits at its two neighbouring grid loads
+ * F_j <= F <= F_j+1 in parallel, outputs weighted (1 - lam) and lam (lam linear in
+ * sqrt(F - o_j), railtrack.loadfits.blend_weights); at a grid load one fit alone. The static
+ * deflection w0(F) is the cubic Hermite curve through the grid's w0 with slopes dw0/dF.
+ *
+ * Load-scheduled co-simulation (load_filter_frequency f_c > 0, one wheel, railtrack.scheduled):
+ * Fm, the contact force F through the critically damped filter Fm'' = wc^2 (F - Fm) - 2 wc Fm',
+ * wc = 2 pi f_c; every grid fit i of the pad driven by F - Fm; w = w0(Fm) + sum_i lam_i(Fm) y_i.
+ * With F held over a step, F - Fm = -(d0 + q s) e^{-wc s} (d0 = Fm(0) - F, q = Fm'(0) + wc d0),
+ * so a block steps in closed form again:
+ *     z(h) = e^{mu h} z(0) - beta e^{-wc h} (d0 h phi_1(nu h) + q h^2 phi_2(nu h)),  nu = mu + wc.
  *
  * C99, no global mutable state, no allocation and no I/O in the stepping path: messages
  * reach the host only through the logger callback of the interface.
@@ -41,7 +53,9 @@ enum {
      * rail_displacement[j], rail_velocity[j], contact_force_rate[j], _rate2[j], _rate3[j];
      * port 1's flow variables keep value references 0, 1, 2, 10, 11, 12 */
     RT_VR_PORTS = 13,
-    RT_VR_TIME = RT_VR_PORTS + RT_PORT_VRS,  /* FMI 3.0 independent variable; unused in FMI 2.0 */
+    RT_VR_FILTER = 13,  /* one wheel only: load_filter_frequency */
+    RT_VR_TIME = RT_VR_PORTS + RT_PORT_VRS + (RT_NP == 1 ? 1 : 0),  /* FMI 3.0 independent
+                                                                     * variable; unused in 2.0 */
     RT_VR_STATE0 = RT_VR_TIME + 1,  /* model exchange: states, then their derivatives */
     RT_VR_DER0 = RT_VR_STATE0 + RT_NX,
     RT_VR_END = RT_VR_DER0 + RT_NX
@@ -59,13 +73,17 @@ enum { RT_INSTANTIATED = 0, RT_INIT_MODE = 1, RT_RUNNING = 2, RT_TERMINATED = 3 
 #define RT_CACHE 4      /* step sizes whose coefficients are kept */
 #define RT_PAD_LEN 32
 #define RT_MSG_LEN 400
+#define RT_MODELS (RT_MAX_GRID > 2 ? RT_MAX_GRID : 2)   /* active fits at most */
 
 typedef void (*rt_log_fn)(void *ctx, int status, const char *category, const char *message);
 
 typedef struct {
     double h;
-    double E[RT_MAX_BLOCKS][2];        /* e^{mu h} */
-    double G[RT_MAX_BLOCKS][RT_NP][4][2]; /* beta_p h^{k+1} phi_{k+1}(mu h), k = 0..3, port p */
+    double E[RT_NB_ALL][2];            /* e^{mu h} */
+    /* fixed load: beta_p h^{k+1} phi_{k+1}(mu h), k = 0..3, port p; scheduled: k = 0, 1 the
+     * terms beta e^{-wc h} h^{k+1} phi_{k+1}(nu h) of the filter's deviation */
+    double G[RT_NB_ALL][RT_NP][4][2];
+    double ef;                         /* scheduled: e^{-wc h} */
 } rt_coeffs;
 
 /* everything an FMU state holds (plain data: copied and serialised as it is) */
@@ -73,21 +91,43 @@ typedef struct {
     char pad[RT_PAD_LEN];
     int pad_too_long;
     int phase;
-    int fit_index;                     /* -1: none selected yet */
+    int pad_index;                     /* -1: none selected yet */
+    int force_set[RT_NP];              /* contact_force set by the host (else: static_load) */
+    int warned;                        /* scheduled: the out-of-range warning was logged */
     double static_load;
+    double filter_hz;                  /* load_filter_frequency, Hz (0: fixed load) */
     double u[4][RT_NP];                /* contact force (total, N) and its rates 1..3, per port */
-    double x[RT_NX];
+    double x[RT_NX_ALL];               /* fixed load: lower neighbour's states, then upper's;
+                                        * scheduled: every grid fit's, increasing load */
+    double xf[2];                      /* scheduled: filtered load Fm (N) and Fm' (N/s) */
     double time;
     double disp[RT_NP], vel[RT_NP];    /* outputs at `time`, per port */
 } rt_data;
 
+/* one modal block of an active fit */
+typedef struct {
+    const rt_block *b;
+    int model;                         /* active fit it belongs to */
+    int i;                             /* its first state in rt_data.x */
+    double CA[RT_NP][2];               /* C A of its states: rail velocity, per port */
+} rt_blk;
+
 typedef struct {
     rt_data d;
-    const rt_fit *fit;
-    double CA[RT_NP][RT_NX];           /* C A: rail velocity from the states, per port */
-    double CB[RT_NP][RT_NP];           /* C B: direct feed-through of the forces */
+    const rt_pad *pad;                 /* the selected pad (NULL: none) */
+    int scheduled;
+    double wc;                         /* scheduled: the filter's corner, rad/s */
+    int n_models, first;               /* active fits RT_FITS[first .. first + n_models - 1] */
+    double weight[RT_MODELS];          /* fixed load: the blend's weights */
+    double w0[RT_NP];                  /* static deflection at static_load */
+    int order;                         /* order of the blend at static_load (fit_order) */
+    int n_blk;
+    rt_blk blk[RT_NB_ALL];
+    double CB[RT_MODELS][RT_NP][RT_NP]; /* C B per active fit: direct feed-through */
+    double key[3];                     /* pad, load, filter the derived data are for */
     rt_coeffs cache[RT_CACHE];
     int cache_next;
+    int me;                            /* instantiated for model exchange */
     rt_log_fn log;
     void *log_ctx;
     char msg[RT_MSG_LEN];
@@ -95,7 +135,7 @@ typedef struct {
 
 /* the port variable behind a value reference: RT_P_* (and *port, 0-based), or -1 */
 int rt_port_vr(unsigned vr, int *port);
-void rt_init(rt_instance *m, rt_log_fn log, void *log_ctx);
+void rt_init(rt_instance *m, rt_log_fn log, void *log_ctx, int me);
 /* check the parameters and start values and activate the fit: 0 or RT_ERROR (logged) */
 int rt_select(rt_instance *m);
 int rt_set_real(rt_instance *m, unsigned vr, double value);

@@ -81,6 +81,15 @@ def fit_documents(params, positions=None):
     return [load_bogie_fit(params, positions)]
 
 
+def load_fit_documents(params, positions=None):
+    """The load-fits documents of the pads (``models/load_fits``, staleness checked) for a
+    one-wheel FMU; None for several wheels (their FMUs serve the parameter set's load)."""
+    if positions is not None and len(positions) > 1:
+        return None
+    from .loadfits import read_load_fits
+    return [read_load_fits(params, pad) for pad in PAD_NAMES]
+
+
 def build_fmu(out=DEFAULT_OUT, params_path=None, positions=None):
     """Build ``out/RailTrack.fmu``; returns its path.
 
@@ -153,5 +162,6 @@ def build_fmus(out=None, params_path=None, kinds=FMU_KINDS, positions=None):
         if kind == "python":
             built[kind] = build_fmu(out, params_path, positions)
         else:
-            built[kind] = build_native(out, docs, FMU_SRC, "2.0" if kind == "native" else "3.0")
+            built[kind] = build_native(out, docs, FMU_SRC, "2.0" if kind == "native" else "3.0",
+                                       load_fits=load_fit_documents(params, positions))
     return {k: built[k] for k in kinds}

@@ -70,6 +70,14 @@ MUTATIONS = [
  ("closed-loop-sign", "statespace.py", "A[n + 1, :n] = k_contact * ss.C / wheel_mass", "A[n + 1, :n] = -k_contact * ss.C / wheel_mass", "tests/test_statespace.py -k closed_loop"),
  ("re-mobility-sign", "statespace.py", "return (-omega * ss(1j * omega).imag)", "return (omega * ss(1j * omega).imag)", "tests/test_statespace.py -k 'narrow or stable_passive'"),
  ("fit-core-weight-1", "statespace.py", "w = 1 / np.abs(a_all) * np.where((f_all >= 6) & (f_all <= 700), core_weight, 1.0)", "w = 1 / np.abs(a_all) * np.where((f_all >= 6) & (f_all <= 700), 1.0, 1.0)", "tests/test_statespace.py -k committed"),
+ # the native FMUs' C model (fmu_src/, relative to railtrack/): any load, load-scheduled
+ ("native-blend-weights-swapped", "../fmu_src/railtrack_model.c", "    weight[0] = 1.0 - lam;\n    weight[1] = lam;", "    weight[0] = lam;\n    weight[1] = 1.0 - lam;", "tests/test_native_load.py -k probe"),
+ ("native-blend-linear-in-F", "../fmu_src/railtrack_model.c", "        *lam = l < 0.0 ? 0.0 : (l > 1.0 ? 1.0 : l);", "        *lam = (F - g[j].static_load) / (g[j + 1].static_load - g[j].static_load) + 0.0 * l;", "tests/test_native_load.py -k probe"),
+ ("native-hermite-slope-dropped", "../fmu_src/railtrack_model.c", "+ (t3 - 2.0 * t2 + t) * h * g[j].static_compliance", "+ 0.0 * h * g[j].static_compliance", "tests/test_native_load.py -k 'probe or static_deflection_is'"),
+ ("native-filter-q-no-wc", "../fmu_src/railtrack_model.c", "q = v0 + wc * d0;", "q = v0;", "tests/test_native_load.py -k 'python_reference or clamps'"),
+ ("native-filter-decay-dropped", "../fmu_src/railtrack_model.c", "double hk = m->scheduled ? h * c->ef : h;", "double hk = h;", "tests/test_native_load.py -k 'python_reference or fast'"),
+ ("native-range-check-loose", "../fmu_src/railtrack_model.c", "} else if (!(F >= pad->load_min && F <= pad->load_max)) {", "} else if (!(F >= pad->load_min && F <= pad->load_max + 1000.0)) {", "tests/test_native_load.py -k out_of_range"),
+ ("native-force-start-nominal", "../fmu_src/railtrack_model.c", "m->d.u[0][p] = F;   /* never set", "m->d.u[0][p] = pad->nominal;   /* never set", "tests/test_native_load.py -k static_deflection_is"),
 ]
 
 

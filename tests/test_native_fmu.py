@@ -282,7 +282,8 @@ def test_fmpy_validate_finds_no_problem(fmus, unzipped, kind):
     assert v["static_load"].valueReference == 4
     if kind != "python":
         assert md.defaultExperiment.stepSize is not None
-        assert v["static_load"].min == v["static_load"].max == "100000.0"
+        assert (v["static_load"].min, v["static_load"].max) == ("20000.0", "142500.0")
+        assert v["static_load"].start == "100000.0"
         for vr, name in ((10, "contact_force_rate"), (11, "contact_force_rate2"),
                          (12, "contact_force_rate3")):
             assert v[name].valueReference == vr and v[name].causality == "input"
@@ -322,7 +323,7 @@ def test_fmi3_co_simulation_through_fmpy_equals_fmi2(params, fmus):
 @pytest.mark.parametrize("kind", ["native", "native3"])
 @pytest.mark.parametrize("start,needle", [
     (["pad", "hard"], "unknown pad 'hard'"),
-    (["static_load", "90000"], "static_load = 90000 N is outside"),
+    (["static_load", "150000"], "static_load = 150000 N is outside"),
     (["contact_force", "nan"], "contact_force must be finite"),
 ])
 def test_bad_start_values_fail_fmpy_simulate(fmus, kind, start, needle):
@@ -565,14 +566,25 @@ def test_libcosim_runs_the_native_fmu(params, fmus):
 
 
 def test_fit_header_carries_the_fit_numbers_exactly(params, fmus):
-    """The generated header holds every A, B, C entry of models/fits bit for bit."""
+    """The generated header holds every A, B, C entry of every grid load of models/load_fits
+    bit for bit; the one at the parameter set's load is models/fits (today's fit)."""
+    from railtrack.loadfits import read_load_fits
     with zipfile.ZipFile(fmus["native"]) as z:
         header = z.read("sources/railtrack_fits.h").decode()
-    fits = re.split(r"/\* pad (\w+), static load", header)[1:]
-    assert [fits[i] for i in range(0, len(fits), 2)] == list(PADS)
+    fits = re.split(r"/\* pad (\w+), static load ([0-9.e+]+) N", header)[1:]
+    pads, loads, bodies = fits[0::3], [float(x) for x in fits[1::3]], fits[2::3]
+    assert list(dict.fromkeys(pads)) == list(PADS)
+    grids = {pad: read_load_fits(params, pad)["grid"] for pad in PADS}
+    assert [(p, F) for p, F in zip(pads, loads)] == [(p, g["load"]) for p in PADS
+                                                     for g in grids[p]]
     num = r"(-?[0-9.e+-]+)"
-    for pad, body in zip(fits[0::2], fits[1::2]):
-        doc = load_fit(params, pad)
+    seen_nominal = set()
+    for pad, load, body in zip(pads, loads, bodies):
+        doc = next(g for g in grids[pad] if g["load"] == load)
+        if load == params.load:
+            today = load_fit(params, pad)
+            assert all(today[k] == doc[k] for k in ("A", "B", "C", "static_deflection"))
+            seen_nominal.add(pad)
         A, B, C = (np.array(doc[k], dtype=float) for k in ("A", "B", "C"))
         B, C = B.reshape(-1), C.reshape(-1)
         port = r"\{" + num + r"\}"  # B1, B2, C1, C2 are per-port arrays (one port here)
@@ -588,6 +600,9 @@ def test_fit_header_carries_the_fit_numbers_exactly(params, fmus):
                 assert float(B2) == B[i + 1] and float(C2) == C[i + 1]
                 seen[i:i + 2, i:i + 2] = True
         assert np.all(A[~seen] == 0.0) and seen.diagonal().all()
+        w0, comp = re.search(r"\{" + num + r"\}, " + num + ", " + num, body).groups()[:2]
+        assert float(w0) == doc["static_deflection"] and float(comp) == doc["static_compliance"]
+    assert seen_nominal == set(PADS)
 
 
 def test_a_fit_not_in_modal_form_is_refused(params):

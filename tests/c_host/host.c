@@ -118,15 +118,28 @@ static void load(fmu *f, int version, const char *path)
     }
 }
 
-static void start(fmu *f, const char *token, const char *pad)
+/* PAD is a pad name or NAME@STATIC_LOAD@LOAD_FILTER_FREQUENCY (one wheel: vr 4 and 13) */
+static void start(fmu *f, const char *token, const char *spec)
 {
-    const fmi2ValueReference vr_pad = 3;
+    const fmi2ValueReference vr_pad = 3, vr_par[2] = {4, 13};
+    char name[64];
+    const char *pad = name, *at = strchr(spec, '@');
+    double par[2] = {0.0, 0.0};
+    int npar = 0;
+    strncpy(name, spec, sizeof name - 1);
+    name[sizeof name - 1] = '\0';
+    if (at) {
+        name[at - spec < (long)sizeof name ? at - spec : (long)sizeof name - 1] = '\0';
+        if (sscanf(at, "@%lf@%lf", &par[0], &par[1]) != 2) FAIL("bad pad spec %s", spec);
+        npar = 2;
+    }
     if (f->version == 2) {
         f->c = f->i2("host", fmi2CoSimulation, token, "file:///nonexistent", &f->cb, fmi2False,
                      fmi2False);
         if (!f->c) FAIL("fmi2Instantiate failed");
         if (f->setup2(f->c, fmi2False, 0.0, 0.0, fmi2False, 0.0) != fmi2OK) FAIL("setup");
         if (f->sets2(f->c, &vr_pad, 1, &pad) != fmi2OK) FAIL("set pad");
+        if (npar && f->setr2(f->c, vr_par, 2, par) != fmi2OK) FAIL("set parameters");
         if (f->enter2(f->c) != fmi2OK) FAIL("enter");
         if (f->exit2(f->c) != fmi2OK) FAIL("exit");
     } else {
@@ -134,6 +147,7 @@ static void start(fmu *f, const char *token, const char *pad)
                      NULL, logger3, NULL);
         if (!f->c) FAIL("fmi3InstantiateCoSimulation failed");
         if (f->sets3(f->c, &vr_pad, 1, &pad, 1) != fmi3OK) FAIL("set pad");
+        if (npar && f->setr3(f->c, vr_par, 2, par, 2) != fmi3OK) FAIL("set parameters");
         if (f->enter3(f->c, fmi3False, 0.0, 0.0, fmi3False, 0.0) != fmi3OK) FAIL("enter");
         if (f->exit3(f->c) != fmi3OK) FAIL("exit");
     }

@@ -1,0 +1,439 @@
+"""The native (C) FMUs at any static load (issue 11; the interface of LOADFMU.md).
+
+Model exchange is probed as a linear system (states set to unit vectors, the input to a unit
+step: A, B, C, D read back from derivatives and outputs) and its frequency response checked
+against the analytical causal receptance at that load, its exact passivity, its static
+deflection against the equilibrium; co-simulation against the exact zero-order hold of the
+blended model and against model exchange (CVode); the load-scheduled co-simulation
+(load_filter_frequency > 0) against the nonlinear static curve of ``railtrack equilibrium
+--load``, against :func:`railtrack.scheduled.simulate_scheduled`, and against the receptance
+for fast force components. Out-of-range loads and filters are refused with the range named.
+"""
+import json
+import shutil
+import subprocess
+import sys
+import zipfile
+from ctypes import c_double
+
+import numpy as np
+import pytest
+from fmpy import simulate_fmu
+from fmpy.fmi2 import FMU2Model
+from scipy.linalg import expm
+
+from railtrack.cli import main as cli_main
+from railtrack.equilibrium import solve_equilibrium
+from railtrack.fmu import build_fmus
+from railtrack.loadfits import LoadFits, read_load_fits, transition_loads
+from railtrack.receptance import rail_receptance
+from railtrack.scheduled import simulate_scheduled
+from railtrack.statespace import StateSpace, passivity
+# the fixtures unzipped (of this module's fmus) and host, the fmpy driver and the C host
+from test_native_fmu import Slave, host, run_host, unzipped  # noqa: F401
+
+PADS = ("soft", "medium", "stiff")
+F_CHECK = np.geomspace(6.0, 700.0, 240)
+
+
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory):
+    out = tmp_path_factory.mktemp("native_load")
+    return build_fmus(out, kinds=("native", "native3"))
+
+
+@pytest.fixture(scope="module")
+def lfits(params):
+    return {pad: LoadFits.from_document(read_load_fits(params, pad)) for pad in PADS}
+
+
+def causal(params, pad, F, f=F_CHECK):
+    """Reference: the analytical causal receptance at the equilibrium under ``F``, and w0."""
+    v = params.variant(pad)
+    eq = solve_equilibrium(v.law, params.EI, F, w_limit=v.w_limit)
+    return rail_receptance(params, pad, f, "causal", equilibrium=eq).alpha, eq.w0
+
+
+def cli_w0(pad, F, capsys):
+    """``railtrack equilibrium --pad PAD --load F --json``: w0 (m)."""
+    assert cli_main(["equilibrium", "--pad", pad, "--load", repr(float(F)), "--json"]) == 0
+    return json.loads(capsys.readouterr().out)["w0"]
+
+
+def probe(unzipped, pad, load):
+    """A, B, C, D, fit_order and static_deflection of the ME FMU at ``load``, read back."""
+    md, folder = unzipped["native"]
+    m = FMU2Model(guid=md.guid, unzipDirectory=folder,
+                  modelIdentifier=md.modelExchange.modelIdentifier, instanceName="probe")
+    m.instantiate()
+    m.setupExperiment(startTime=0.0)
+    m.setString([3], [pad])
+    m.setReal([4], [load])
+    m.enterInitializationMode()
+    m.exitInitializationMode()
+    m.enterContinuousTimeMode()
+    n = md.numberOfContinuousStates
+    order = m.getInteger([8])[0]
+    w0 = m.getReal([5])[0]
+    rest = m.getReal([1])[0]
+
+    def at(x, force):
+        m.setContinuousStates((c_double * n)(*x), n)
+        m.setReal([0], [force])
+        dx = (c_double * n)()
+        m.getDerivatives(dx, n)
+        w, v = m.getReal([1, 2])
+        return np.array(dx), w - w0, v
+
+    A, C = np.empty((n, n)), np.empty(n)
+    for i in range(n):
+        e = np.zeros(n)
+        e[i] = 1.0
+        A[:, i], C[i], _ = at(e, load)
+    B, D, _ = at(np.zeros(n), load + 1.0)  # a unit force step: B, and D = 0 exactly
+    m.terminate()
+    m.freeInstance()
+    # the states beyond the blend's order are idle: no dynamics, no input, no output
+    assert not A[order:].any() and not A[:, order:].any() and not B[order:].any()
+    assert not C[order:].any()
+    return A[:order, :order], B[:order], C[:order], D, order, w0, rest
+
+
+def probe_loads(params, pad, doc_max):
+    """~40 loads: the ends, just below and above each transition load, and between grid
+    loads."""
+    lo, hi = 20e3, doc_max
+    t = [x for x in transition_loads(params, pad) if lo < x < hi]
+    loads = [lo, lo + 1.0, hi - 1.0, hi] + [x + d for x in t for d in (-1.0, 0.05, 1.0, 300.0)]
+    loads += list(np.linspace(lo, hi, 30)[1:-1] + 123.4)  # not grid loads
+    return sorted(set(loads))
+
+
+# ---- items 1-3: any static load, fixed ------------------------------------------------
+
+@pytest.mark.parametrize("pad", PADS)
+def test_model_exchange_probe_is_the_causal_receptance_passive_and_stable(
+        params, unzipped, lfits, pad):
+    loads = probe_loads(params, pad, lfits[pad].load_range[1])
+    assert len(loads) >= 36
+    worst, worst_static, margins = (0.0, None), 0.0, []
+    w = 2 * np.pi * F_CHECK
+    for F in loads:
+        A, B, C, D, order, w0, rest = probe(unzipped, pad, F)
+        alpha, w0_eq = causal(params, pad, F)
+        H = np.array([C @ np.linalg.solve(1j * wk * np.eye(order) - A, B) for wk in w]) + D
+        err = np.max(np.abs(H / alpha - 1))
+        if err > worst[0]:
+            worst = (err, F)
+        assert np.all(np.linalg.eigvals(A).real < 0), F
+        chk = passivity(StateSpace(A, B, C, D))
+        assert chk.passive, (F, chk.violations)
+        margins.append(chk.margin)
+        assert rest == w0  # at rest in equilibrium: the output is the static deflection
+        worst_static = max(worst_static, abs(w0 / w0_eq - 1))
+        j, lam = lfits[pad].weights(F)
+        blend = lfits[pad].models[j].order + (lfits[pad].models[j + 1].order
+                                              if 0 < lam < 1 else 0)
+        assert order == blend, (F, order, blend)
+    assert worst[0] <= 0.005, f"max |H/alpha - 1| = {worst[0]:.3%} at {worst[1]:.1f} N"
+    # measured 0.39 / 0.38 / 0.32 % (soft / medium / stiff); static 1.9e-6 / 1.8e-6 / 3.6e-6
+    assert worst_static <= 1.5e-5, f"static deflection off by {worst_static:.2e}"
+    assert min(margins) > 0.0
+
+
+@pytest.mark.parametrize("pad", PADS)
+def test_static_deflection_is_the_equilibrium_of_the_cli(unzipped, capsys, pad):
+    worst = 0.0
+    for F in (20e3, 27.5e3, 33.3e3, 47e3, 61.1e3, 88.8e3, 100e3, 117e3, 139e3):
+        s = Slave(unzipped, "native3", pad, start={"static_load": F})
+        w0, w = s.get("static_deflection", "rail_displacement")
+        assert s.get("contact_force") == [F]  # never set: starts at static_load
+        s.fmu.doStep(0.0, 1e-4)
+        assert s.get("rail_displacement") == [w0]  # at rest: stays in equilibrium
+        s.close()
+        assert w == w0
+        worst = max(worst, abs(w0 / cli_w0(pad, F, capsys) - 1))
+    # measured 1.2e-6 / 4.1e-7 / 7.6e-7 (the issue's bound: 0.1 %)
+    assert worst <= 6e-6, f"w0 off by {worst:.2e}"
+
+
+@pytest.mark.parametrize("kind", ["native", "native3"])
+def test_co_simulation_at_a_non_grid_load_is_the_exact_zoh_of_the_blend(
+        unzipped, lfits, kind):
+    rng = np.random.default_rng(11)
+    for pad, F in (("medium", 57321.0), ("soft", 131e3), ("stiff", 36e3)):
+        ss = lfits[pad].model(F)
+        j, lam = lfits[pad].weights(F)
+        assert 0 < lam < 1 and ss.order > lfits[pad].models[j].order  # a real blend
+        s = Slave(unzipped, kind, pad, start={"static_load": F, "contact_force": F})
+        x = np.zeros(ss.order)
+        w0 = s.get("static_deflection")[0]
+        errs, dyn = [], []
+        for k in range(400):
+            h = [1e-4, 5e-5, 2e-4][k % 3]
+            force = F + rng.normal(0.0, 5e3)
+            M = np.zeros((ss.order + 1, ss.order + 1))
+            M[:-1, :-1], M[:-1, -1] = ss.A, ss.B
+            E = expm(M * h)
+            x = E[:-1, :-1] @ x + E[:-1, -1] * (force - F)
+            w, _ = s.step(force, h)
+            ref = ss.C @ x
+            errs.append(abs(w - w0 - ref))
+            dyn.append(abs(ref))
+        s.close()
+        err = max(errs) / max(dyn)
+        # measured 2e-15 to 6.8e-15
+        assert err <= 3e-14, f"{pad} at {F} N: |CS - ZOH| = {err:.2e} of the dynamic part"
+
+
+@pytest.mark.parametrize("kind", ["native", "native3"])
+def test_model_exchange_with_cvode_matches_co_simulation_at_a_non_grid_load(fmus, kind):
+    T, h, F = 0.05, 1e-4, 44444.0
+    inp = np.array([(0.0, F + 5e3), (T, F + 5e3)],
+                   dtype=[("time", np.float64), ("contact_force", np.float64)])
+    kw = dict(start_values={"pad": "soft", "static_load": F}, input=inp,
+              output=["rail_displacement", "static_deflection"], stop_time=T,
+              output_interval=h)
+    me = simulate_fmu(str(fmus[kind]), fmi_type="ModelExchange", solver="CVode",
+                      relative_tolerance=1e-9, **kw)
+    cs = simulate_fmu(str(fmus[kind]), fmi_type="CoSimulation", step_size=h, **kw)
+    w0 = cs["static_deflection"][0]
+    t = np.linspace(0.0, T, int(round(T / h)) + 1)
+    w_me = np.interp(t, me["time"], me["rail_displacement"])
+    w_cs = np.interp(t, cs["time"], cs["rail_displacement"])
+    dyn = np.max(np.abs(w_cs - w0))
+    err = np.max(np.abs(w_me - w_cs))
+    assert dyn > 1e-5
+    assert err <= 3e-8 * dyn, f"max |ME - CS| = {err:.3e} m = {err / dyn:.2e} of the dynamic part"
+
+
+def test_fmi3_equals_fmi2_at_a_non_grid_load_with_rates(unzipped):
+    a = Slave(unzipped, "native", "medium", start={"static_load": 71e3})
+    b = Slave(unzipped, "native3", "medium", start={"static_load": 71e3})
+    rng = np.random.default_rng(2)
+    for k in range(200):
+        f, r = 71e3 + rng.normal(0, 3e3), list(rng.normal(0, 1e6, 3))
+        assert a.step(f, 1e-4, r) == b.step(f, 1e-4, r)
+    a.close(), b.close()
+
+
+def test_model_description_publishes_the_range(unzipped, lfits):
+    for kind in ("native", "native3"):
+        md = unzipped[kind][0]
+        v = {x.name: x for x in md.modelVariables}
+        lo = max(f.load_range[0] for f in lfits.values())
+        hi = min(f.load_range[1] for f in lfits.values())
+        assert (float(v["static_load"].min), float(v["static_load"].max)) == (lo, hi) \
+            == (20e3, 142.5e3)
+        assert float(v["static_load"].start) == 100e3
+        f = v["load_filter_frequency"]
+        assert f.valueReference == 13 and f.causality == "parameter"
+        assert (float(f.start), float(f.min), float(f.max)) == (0.0, 0.0, 20.0)
+        assert md.numberOfContinuousStates == max(
+            a.order + b.order for fl in lfits.values() for a, b in zip(fl.models, fl.models[1:]))
+        if kind == "native3":
+            assert v["time"].valueReference == 14
+            assert v["modal_state[1]"].valueReference == 15
+
+
+@pytest.mark.parametrize("kind", ["native", "native3"])
+@pytest.mark.parametrize("pad,start,needle", [
+    ("medium", {"static_load": 19e3}, "static_load = 19000 N is outside the loads pad "
+     "'medium' serves: allowed 20000 to 142500 N"),
+    ("stiff", {"static_load": 150e3}, "static_load = 150000 N is outside the loads pad "
+     "'stiff' serves: allowed 20000 to 143600 N"),
+    ("medium", {"static_load": 143e3}, "static_load = 143000 N is outside the loads pad "
+     "'medium' serves: allowed 20000 to 142500 N"),
+    ("medium", {"load_filter_frequency": 25.0}, "load_filter_frequency = 25 Hz is outside "
+     "its range: allowed 0 to 20 Hz"),
+    ("medium", {"load_filter_frequency": -1.0}, "load_filter_frequency = -1 Hz is outside"),
+])
+def test_out_of_range_parameters_are_refused_at_exit_initialisation(
+        unzipped, capfd, kind, pad, start, needle):
+    with pytest.raises(Exception, match="status 3"):
+        Slave(unzipped, kind, pad, logging=True, start=start)
+    assert needle in "".join(capfd.readouterr()), needle
+
+
+@pytest.mark.parametrize("kind", ["native", "native3"])
+def test_the_edges_of_a_pads_range_are_served(unzipped, kind):
+    for pad, F in (("stiff", 143.6e3), ("medium", 142.5e3), ("soft", 20e3)):
+        s = Slave(unzipped, kind, pad, start={"static_load": F})
+        assert s.get("static_load") == [F]
+        s.close()
+
+
+@pytest.mark.parametrize("kind", ["native", "native3"])
+def test_fmpy_simulate_with_a_load_out_of_range_fails_with_the_range(fmus, kind):
+    res = subprocess.run([sys.executable, "-m", "fmpy", "simulate", str(fmus[kind]),
+                          "--stop-time", "0.001", "--start-values", "static_load", "1e3"],
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode != 0
+    assert ("static_load = 1000 N is outside the loads pad 'medium' serves: allowed 20000 to "
+            "142500 N") in res.stdout + res.stderr, res.stdout + res.stderr
+    assert "ExitInitializationMode failed with status 3" in res.stderr
+
+
+def test_model_exchange_refuses_the_load_filter(unzipped, capfd):
+    md, folder = unzipped["native"]
+    m = FMU2Model(guid=md.guid, unzipDirectory=folder,
+                  modelIdentifier=md.modelExchange.modelIdentifier, instanceName="me")
+    m.instantiate(loggingOn=True)
+    m.setupExperiment(startTime=0.0)
+    m.setReal([13], [2.0])
+    m.enterInitializationMode()
+    with pytest.raises(Exception, match="status 3"):
+        m.exitInitializationMode()
+    assert "load_filter_frequency = 2 Hz: model exchange supports only 0" in "".join(
+        capfd.readouterr())
+    m.freeInstance()
+
+
+# ---- item 4: load-scheduled co-simulation --------------------------------------------
+
+def ramp(h, T=10.0, t0=1.0, t1=9.0, F0=100e3, F1=30e3):
+    """Force held over step k (its midpoint value): F0 until t0, linear to F1 at t1, then F1."""
+    t = (np.arange(int(round(T / h))) + 0.5) * h
+    return np.interp(t, [0.0, t0, t1, T], [F0, F0, F1, F1])
+
+
+@pytest.fixture(scope="module")
+def ramp_run(unzipped):
+    h = 2e-4
+    force = ramp(h)
+    s = Slave(unzipped, "native", "medium", start={"load_filter_frequency": 2.0})
+    w = np.array([s.step(f, h)[0] for f in force])
+    s.close()
+    return h, force, w
+
+
+def test_slow_ramp_follows_the_static_curve_of_the_cli(ramp_run, capsys):
+    h, force, w = ramp_run
+    t_end = h * np.arange(1, force.size + 1)
+    worst = 0.0
+    for tk in np.linspace(0.5, 10.0, 20):
+        k = int(round(tk / h)) - 1
+        F_now = np.interp(t_end[k], [0.0, 1.0, 9.0, 10.0], [100e3, 100e3, 30e3, 30e3])
+        worst = max(worst, abs(w[k] / cli_w0("medium", F_now, capsys) - 1))
+    # measured 0.50 %, near the zone transition (33.9 kN) where w0'' is singular
+    assert worst <= 0.01, f"w(t) vs w0(F(t)): {worst:.2%} (bound 1 %)"
+
+
+def test_scheduled_run_equals_the_python_reference(params, ramp_run, lfits):
+    h, force, w = ramp_run
+    _, w_ref, _ = simulate_scheduled(lfits["medium"], force, h, load=100e3, f_filter=2.0)
+    err = np.max(np.abs(w - w_ref)) / np.max(np.abs(w_ref))
+    dyn = np.max(np.abs(w - w_ref)) / np.max(np.abs(w_ref - w_ref[0]))
+    # measured 3.3e-13 of w, 6.0e-13 of its change
+    assert err <= 1.5e-12, f"|FMU - simulate_scheduled| = {err:.2e} of w ({dyn:.2e} of its change)"
+
+
+@pytest.mark.parametrize("f_hz", [50.0, 300.0])
+def test_fast_components_about_a_load_see_its_receptance(params, unzipped, f_hz):
+    F, amp, h = 50e3, 2e3, 1e-5
+    periods = int(round(0.15 * f_hz))
+    T = periods / f_hz
+    n = int(round(T / h))
+    t_mid = (np.arange(n) + 0.5) * h
+    force = F + amp * np.sin(2 * np.pi * f_hz * t_mid)
+    s = Slave(unzipped, "native", "stiff", start={"load_filter_frequency": 2.0,
+                                                  "static_load": F})
+    w = np.array([s.step(x, h)[0] for x in force])
+    s.close()
+    t_end = h * np.arange(1, n + 1)
+    keep = t_end > T / 3  # the last two thirds: transients of the stiff track gone
+    keep &= t_end <= T / 3 + int(periods * 2 / 3) / f_hz
+    basis = np.exp(1j * 2 * np.pi * f_hz * t_end[keep])
+    ws = w[keep]
+    X = np.column_stack([basis, basis.conj(), np.ones(ws.size)])
+    coef = np.linalg.lstsq(X, ws.astype(complex), rcond=None)[0]
+    # F = F + amp sin = F + amp (e^{iωt} - e^{-iωt}) / (2i): the e^{iωt} amplitude of w is
+    # alpha amp / (2i)
+    measured = coef[0] * 2j / amp
+    alpha, _ = causal(params, "stiff", F, np.array([f_hz]))
+    err = abs(measured / alpha[0] - 1)
+    # measured 0.097 % (50 Hz), 0.033 % (300 Hz): the blend's fit error at 50 kN
+    assert err <= 0.005, f"at {f_hz} Hz: |w / F| off the receptance at {F} N by {err:.3%}"
+
+
+def test_scheduled_beyond_the_range_clamps_and_warns_once(unzipped, lfits, capfd):
+    h = 1e-3
+    force = np.concatenate([np.linspace(30e3, 10e3, 2000), np.full(1000, 10e3),
+                            np.linspace(10e3, 15e3, 1000)])
+    s = Slave(unzipped, "native3", "medium", logging=True,
+              start={"load_filter_frequency": 5.0, "static_load": 30e3})
+    w = np.array([s.step(f, h)[0] for f in force])
+    s.close()
+    out = "".join(capfd.readouterr())
+    assert out.count("left the range pad 'medium' serves (20000 to 142500 N)") == 1, out
+    _, w_ref, fbar = simulate_scheduled(lfits["medium"], force, h, load=30e3, f_filter=5.0)
+    assert fbar.min() < 12e3
+    err = np.max(np.abs(w - w_ref)) / np.max(np.abs(w_ref))
+    assert err <= 5e-15, f"clamped: |FMU - simulate_scheduled| = {err:.2e} (measured 8.8e-16)"
+
+
+@pytest.mark.parametrize("kind", ["native", "native3"])
+def test_scheduled_state_get_set_and_serialise(unzipped, kind):
+    """The filter state and every grid model's state come back (the ramp crosses grid
+    loads after the state was taken)."""
+    s = Slave(unzipped, kind, "soft", start={"load_filter_frequency": 3.0, "static_load": 80e3})
+    v3 = kind == "native3"
+    get, ser = ((s.fmu.getFMUState, s.fmu.serializeFMUState) if v3 else
+                (s.fmu.getFMUstate, s.fmu.serializeFMUstate))
+    deser, put = ((s.fmu.deserializeFMUState, s.fmu.setFMUState) if v3 else
+                  (s.fmu.deSerializeFMUstate, s.fmu.setFMUstate))
+    for k in range(500):
+        s.step(80e3 - 40.0 * k, 1e-3)
+    state = get()
+    blob = ser(state)
+    t_saved = s.t
+    first = [s.step(60e3 - 100.0 * k, 1e-3) for k in range(300)]
+    put(state)
+    s.t = t_saved
+    again = [s.step(60e3 - 100.0 * k, 1e-3) for k in range(300)]
+    put(deser(blob))
+    s.t = t_saved
+    third = [s.step(60e3 - 100.0 * k, 1e-3) for k in range(300)]
+    assert first == again == third
+    assert first[0] != first[-1]
+    s.close()
+
+
+@pytest.mark.parametrize("kind", ["native", "native3"])
+def test_scheduled_refuses_rates(unzipped, capfd, kind):
+    s = Slave(unzipped, kind, "medium", logging=True, start={"load_filter_frequency": 2.0})
+    s.set("contact_force_rate", 1e3)
+    s.set("contact_force", 1e5)
+    with pytest.raises(Exception, match="status 2"):
+        s.fmu.doStep(0.0, 1e-4)
+    assert "contact_force_rate, _rate2, _rate3 must be 0" in "".join(capfd.readouterr())
+    s.set("contact_force_rate", 0.0)
+    assert s.step(1e5, 1e-4)[0] > 0
+    s.close()
+
+
+@pytest.mark.skipif(not shutil.which("valgrind"), reason="valgrind not installed (.ci/run "
+                    "installs it)")
+@pytest.mark.parametrize("kind", ["native", "native3"])
+@pytest.mark.parametrize("spec", ["medium@55000@0", "soft@55000@2"])
+def test_valgrind_clean_at_a_non_grid_load_and_scheduled(unzipped, host, kind, spec):
+    res = run_host(host, unzipped, kind, spec, "life",
+                   tool=["valgrind", "--error-exitcode=3", "--leak-check=full",
+                         "--errors-for-leak-kinds=definite,indirect,possible"])
+    assert res.returncode == 0 and "life ok" in res.stdout, res.stderr[-3000:]
+    assert "ERROR SUMMARY: 0 errors" in res.stderr
+
+
+@pytest.mark.parametrize("kind,iface", [("native", "railtrack_fmi2.c"),
+                                        ("native3", "railtrack_fmi3.c")])
+def test_sources_compile_clean_under_strict_warnings(fmus, tmp_path, kind, iface):
+    """-pedantic -Wshadow -Wconversion on top of the build's flags (gcc; the build itself
+    keeps CFLAGS, since MinGW's isfinite trips -Wconversion)."""
+    from railtrack.native import CFLAGS
+    with zipfile.ZipFile(fmus[kind]) as z:
+        z.extractall(tmp_path)
+    src = tmp_path / "sources"
+    res = subprocess.run(["cc", *CFLAGS, "-pedantic", "-Wshadow", "-Wconversion", "-shared",
+                          "-fPIC", f"-I{src}", str(src / "railtrack_model.c"), str(src / iface),
+                          "-o", str(tmp_path / "x.so"), "-lm"], capture_output=True, text=True)
+    assert res.returncode == 0 and not res.stderr, res.stderr

@@ -112,6 +112,13 @@ class Slave:
         self.t += h
         return self.get("rail_displacement", "rail_velocity")
 
+    def state_api(self):
+        """``(get, serialise, deserialise, set)`` of the FMU state (FMI 2.0 or 3.0 names)."""
+        f = self.fmu
+        if self.v3:
+            return f.getFMUState, f.serializeFMUState, f.deserializeFMUState, f.setFMUState
+        return f.getFMUstate, f.serializeFMUstate, f.deSerializeFMUstate, f.setFMUstate
+
     def close(self):
         self.fmu.terminate()
         self.fmu.freeInstance()
@@ -221,17 +228,21 @@ def test_rates_left_at_zero_are_a_zero_order_hold_like_the_python_slave(params, 
 # ---- model exchange ------------------------------------------------------------------
 
 @pytest.mark.parametrize("kind", ["native", "native3"])
-def test_model_exchange_with_cvode_matches_co_simulation(params, fmus, kind):
+@pytest.mark.parametrize("pad,load", [("medium", None), ("soft", 44444.0)])  # 44.4 kN: a blend
+def test_model_exchange_with_cvode_matches_co_simulation(params, fmus, kind, pad, load):
     T, h = 0.05, 1e-4
-    load = params.load
+    start = {"pad": pad} if load is None else {"pad": pad, "static_load": load}
+    load = params.load if load is None else load
     inp = np.array([(0.0, load + 1e4), (T, load + 1e4)],
                    dtype=[("time", np.float64), ("contact_force", np.float64)])
-    kw = dict(start_values={"pad": "medium"}, input=inp, output=["rail_displacement"],
+    kw = dict(start_values=start, input=inp, output=["rail_displacement", "static_deflection"],
               stop_time=T, output_interval=h)
     me = simulate_fmu(str(fmus[kind]), fmi_type="ModelExchange", solver="CVode",
                       relative_tolerance=1e-9, **kw)
     cs = simulate_fmu(str(fmus[kind]), fmi_type="CoSimulation", step_size=h, **kw)
-    w0 = load_fit(params, "medium")["static_deflection"]
+    w0 = cs["static_deflection"][0]
+    if load == params.load:
+        assert w0 == load_fit(params, pad)["static_deflection"]
     t = np.linspace(0.0, T, int(round(T / h)) + 1)
     w_me = np.interp(t, me["time"], me["rail_displacement"])
     w_cs = np.interp(t, cs["time"], cs["rail_displacement"])
@@ -390,11 +401,7 @@ def test_bad_value_reference_is_an_error_not_a_crash(unzipped, capfd, kind):
 @pytest.mark.parametrize("kind", ["native", "native3"])
 def test_state_serialise_round_trip(unzipped, kind):
     s = Slave(unzipped, kind, "soft")
-    v3 = kind == "native3"
-    get, ser = ((s.fmu.getFMUState, s.fmu.serializeFMUState) if v3 else
-                (s.fmu.getFMUstate, s.fmu.serializeFMUstate))
-    deser, put = ((s.fmu.deserializeFMUState, s.fmu.setFMUState) if v3 else
-                  (s.fmu.deSerializeFMUstate, s.fmu.setFMUstate))
+    get, ser, deser, put = s.state_api()
     for _ in range(100):
         s.step(1.08e5, 1e-5)
     blob = ser(get())

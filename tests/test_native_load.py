@@ -4,7 +4,8 @@ Model exchange is probed as a linear system (states set to unit vectors, the inp
 step: A, B, C, D read back from derivatives and outputs) and its frequency response checked
 against the analytical causal receptance at that load, its exact passivity, its static
 deflection against the equilibrium; co-simulation against the exact zero-order hold of the
-blended model and against model exchange (CVode); the load-scheduled co-simulation
+blended model (model exchange under CVode at a non-grid load: test_native_fmu); the
+load-scheduled co-simulation
 (load_filter_frequency > 0) against the nonlinear static curve of ``railtrack equilibrium
 --load``, against :func:`railtrack.scheduled.simulate_scheduled`, and against the receptance
 for fast force components. Out-of-range loads and filters are refused with the range named.
@@ -18,7 +19,6 @@ from ctypes import c_double
 
 import numpy as np
 import pytest
-from fmpy import simulate_fmu
 from fmpy.fmi2 import FMU2Model
 from scipy.linalg import expm
 
@@ -184,27 +184,6 @@ def test_co_simulation_at_a_non_grid_load_is_the_exact_zoh_of_the_blend(
         err = max(errs) / max(dyn)
         # measured 2e-15 to 6.8e-15
         assert err <= 3e-14, f"{pad} at {F} N: |CS - ZOH| = {err:.2e} of the dynamic part"
-
-
-@pytest.mark.parametrize("kind", ["native", "native3"])
-def test_model_exchange_with_cvode_matches_co_simulation_at_a_non_grid_load(fmus, kind):
-    T, h, F = 0.05, 1e-4, 44444.0
-    inp = np.array([(0.0, F + 5e3), (T, F + 5e3)],
-                   dtype=[("time", np.float64), ("contact_force", np.float64)])
-    kw = dict(start_values={"pad": "soft", "static_load": F}, input=inp,
-              output=["rail_displacement", "static_deflection"], stop_time=T,
-              output_interval=h)
-    me = simulate_fmu(str(fmus[kind]), fmi_type="ModelExchange", solver="CVode",
-                      relative_tolerance=1e-9, **kw)
-    cs = simulate_fmu(str(fmus[kind]), fmi_type="CoSimulation", step_size=h, **kw)
-    w0 = cs["static_deflection"][0]
-    t = np.linspace(0.0, T, int(round(T / h)) + 1)
-    w_me = np.interp(t, me["time"], me["rail_displacement"])
-    w_cs = np.interp(t, cs["time"], cs["rail_displacement"])
-    dyn = np.max(np.abs(w_cs - w0))
-    err = np.max(np.abs(w_me - w_cs))
-    assert dyn > 1e-5
-    assert err <= 3e-8 * dyn, f"max |ME - CS| = {err:.3e} m = {err / dyn:.2e} of the dynamic part"
 
 
 def test_fmi3_equals_fmi2_at_a_non_grid_load_with_rates(unzipped):
@@ -377,11 +356,7 @@ def test_scheduled_state_get_set_and_serialise(unzipped, kind):
     """The filter state and every grid model's state come back (the ramp crosses grid
     loads after the state was taken)."""
     s = Slave(unzipped, kind, "soft", start={"load_filter_frequency": 3.0, "static_load": 80e3})
-    v3 = kind == "native3"
-    get, ser = ((s.fmu.getFMUState, s.fmu.serializeFMUState) if v3 else
-                (s.fmu.getFMUstate, s.fmu.serializeFMUstate))
-    deser, put = ((s.fmu.deserializeFMUState, s.fmu.setFMUState) if v3 else
-                  (s.fmu.deSerializeFMUstate, s.fmu.setFMUstate))
+    get, ser, deser, put = s.state_api()
     for k in range(500):
         s.step(80e3 - 40.0 * k, 1e-3)
     state = get()

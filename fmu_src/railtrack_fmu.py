@@ -2,31 +2,48 @@
 
 Input ``contact_force`` (N, total compressive wheel-rail force); outputs
 ``rail_displacement`` (m, total: static deflection plus the dynamic part, positive
-downward) and ``rail_velocity`` (m/s). The dynamic rail displacement is the state-space
-fit of the causal rail receptance of the chosen pad, linearised about the static load.
+downward) and ``rail_velocity`` (m/s). The dynamic rail displacement is a state-space
+model of the causal rail receptance of the chosen pad, linearised about the static load.
+
+Any static load (one wheel): the host sets ``static_load`` before initialisation anywhere
+in the served range (the load fits' ``load_min`` to the pad's ``load_max``; the model
+description's min/max are the range every pad serves). The dynamic model at load ``F`` is
+the positive blend ``(1 - λ) α_j + λ α_{j+1}`` of the two neighbouring grid fits
+(``railtrack_load_fits/<pad>.json``), a parallel connection; ``λ`` is linear in
+``sqrt(F - o_j)`` (``o_j`` the document's ``origins``); ``static_deflection`` is the cubic
+Hermite interpolant of the grid's ``w0`` with the exact slopes. At a grid load (the
+parameter set's load among them) only one model has weight: there the FMU is the fixed-load
+fit. ``contact_force`` starts at ``static_load`` unless the host set it before
+initialisation. ``load_filter_frequency`` > 0 (Hz): load-scheduled run (MODEL.md 8): a
+critically damped filter ``F̄`` of the force at that corner, every grid model driven by
+``F − F̄``, output ``w0(F̄) + Σ λ_i(F̄) y_i``; a filtered load beyond the served range clamps
+the weights to the end model (warning logged once). Multi-port FMUs (N >= 2 wheels) serve
+the parameter set's load only.
 
 Over a step the force is the Taylor cubic about the step start
 ``F(t0 + τ) = F + Ḟ τ + F̈ τ²/2 + F⃛ τ³/6``: ``contact_force`` and the inputs
 ``contact_force_rate``, ``contact_force_rate2``, ``contact_force_rate3`` (start 0: a force
-held over the step). The response to it is exact for the fitted model (closed form per
-eigenvalue); ``rail_velocity`` at the step end includes the direct term of the force at the
-end, ``F(t0 + h)``.
+held over the step). The response to it is exact for the model (closed form per eigenvalue;
+the scheduled run: augmented matrix exponential); ``rail_velocity`` at the step end
+includes the direct term of the force at the end, ``F(t0 + h)``.
 
-Self-contained at run time: needs numpy only; the fits travel in the FMU's resources
-(``railtrack_fits/*.json``, written by ``build_fmu.py``). It never imports railtrack.
+Self-contained at run time: needs numpy only (the scheduled run also scipy); the fits travel
+in the FMU's resources (``railtrack_fits/*.json``, ``railtrack_load_fits/*.json``, written
+by ``build_fmu.py``). It never imports railtrack.
 
 Bad input (non-finite force, a step size <= 0, a step that does not start where the
 previous one ended) refuses the step: pythonfmu reports a refused step as fmi2Discard,
 with the reason logged at status error. PythonFMU turns every Python exception into
 fmi2Fatal (and a later call into that instance may crash the host), so the other rules are
-kept as far as it allows: an unknown pad, a static load other than the fits', a non-finite
-start value or a missing/corrupt fit resource raises in exitInitializationMode (fmi2Fatal,
-reason logged: the host stops); a fixed parameter set after initialisation and an unknown
-value reference are refused with the reason logged at status error but fmi2OK (the value
-is kept; an unknown Real reads as NaN).
+kept as far as it allows: an unknown pad, a static load outside the served range, a load
+filter frequency outside 0–20 Hz, a non-finite start value or a missing/corrupt fit resource
+raises in exitInitializationMode (fmi2Fatal, reason logged: the host stops); a fixed
+parameter set after initialisation and an unknown value reference are refused with the
+reason logged at status error but fmi2OK (the value is kept; an unknown Real reads as NaN).
 """
 import json
 import math
+from bisect import bisect_right
 from pathlib import Path
 
 import numpy as np
@@ -35,26 +52,34 @@ from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
 PADS = ("soft", "medium", "stiff")
 FIT_FOLDER = "railtrack_fits"
+LOAD_FIT_FOLDER = "railtrack_load_fits"  # one compact load-grid document per pad
 CACHE_SIZE = 32  # step sizes whose (Φ, Γ) are kept
+BLEND_CACHE = 8  # blended models kept (one per static load in use)
 MESSAGES = 64  # distinct log texts kept: pythonfmu 0.7 keeps a reference to every text logged
+FILTER_MAX = 20.0  # Hz: load_filter_frequency's max (well below the 44 Hz resonance)
 _ERROR_CATEGORY = "logStatusError"
+_WARNING_CATEGORY = "logStatusWarning"
 
 _IN, _OUT = Fmi2Causality.input, Fmi2Causality.output
 _PAR, _CALC = Fmi2Causality.parameter, Fmi2Causality.calculatedParameter
 _CONT, _FIXED = Fmi2Variability.continuous, Fmi2Variability.fixed
-# (type, name, causality, variability, description); units are added by build_fmu.py;
-# value references are the positions in this table
+# (type, name, causality, variability, description); units, min and max are added by
+# build_fmu.py; value references are the positions in this table
 VARIABLES = (
-    (Real, "contact_force", _IN, _CONT, "total compressive wheel-rail contact force [N]"),
+    (Real, "contact_force", _IN, _CONT,
+     "total compressive wheel-rail contact force [N]; unless set before initialisation it "
+     "starts at static_load (at rest in equilibrium)"),
     (Real, "rail_displacement", _OUT, _CONT,
      "total rail displacement at the contact, static + dynamic, positive downward [m]"),
     (Real, "rail_velocity", _OUT, _CONT, "rail velocity at the contact, positive downward [m/s]"),
     (String, "pad", _PAR, _FIXED, "rail-pad characteristic: soft, medium or stiff"),
-    (Real, "static_load", _PAR, _FIXED, "static wheel load the fits were made for [N]"),
+    (Real, "static_load", _PAR, _FIXED,
+     "static wheel load the track is linearised about, set before initialisation within "
+     "min..max [N]"),
     (Real, "static_deflection", _CALC, _FIXED, "static rail deflection under static_load [m]"),
     (Real, "fit_band_low", _CALC, _FIXED, "lower end of the fitted band [Hz]"),
     (Real, "fit_band_high", _CALC, _FIXED, "upper end of the fitted band [Hz]"),
-    (Integer, "fit_order", _CALC, _FIXED, "order of the state-space fit"),
+    (Integer, "fit_order", _CALC, _FIXED, "order of the state-space model at static_load"),
     (String, "damping_law", _CALC, _FIXED, "damping law of the fitted track"),
     (Real, "contact_force_rate", _IN, _CONT,
      "first derivative of contact_force at the step start (Taylor cubic over the step) [N/s]"),
@@ -63,6 +88,10 @@ VARIABLES = (
     (Real, "contact_force_rate3", _IN, _CONT,
      "third derivative of contact_force at the step start [N/s3]"),
 )
+# one wheel only, value reference 13
+LOAD_FILTER = (Real, "load_filter_frequency", _PAR, _FIXED,
+               "corner frequency of the load filter [Hz]: 0 = the model at static_load; "
+               "> 0 = load-scheduled (the model follows the filtered contact force)")
 VR_FORCE = 0
 VR_OUTPUTS = [1, 2]  # rail_displacement, rail_velocity
 VR_CUBIC = [0, 10, 11, 12]  # contact_force and its three derivatives at the step start
@@ -82,15 +111,15 @@ def port_variables(n_ports):
     """The variable table for ``n_ports`` wheels: (type, name, causality, variability,
     description), value references = positions in the table.
 
-    One port: :data:`VARIABLES` exactly (value references 0..12). N >= 2: the same 13
-    rows with port 1's flow variables renamed ``contact_force[1]``, ... (same value
-    references 0, 1, 2, 10, 11, 12), then ``wheel_position[j]`` and
+    One port: :data:`VARIABLES` (value references 0..12) and :data:`LOAD_FILTER` (13).
+    N >= 2: the same 13 rows with port 1's flow variables renamed ``contact_force[1]``, ...
+    (same value references 0, 1, 2, 10, 11, 12), then ``wheel_position[j]`` and
     ``static_deflection[j]`` for j = 1..N (13 .. 12 + 2N), then for j = 2..N the six
     flow variables ``contact_force[j]``, ``rail_displacement[j]``, ``rail_velocity[j]``,
     ``contact_force_rate[j]``, ``_rate2[j]``, ``_rate3[j]`` (6 each, in that order).
     """
     if n_ports == 1:
-        return list(VARIABLES)
+        return list(VARIABLES) + [LOAD_FILTER]
     rows = [(k, f"{n}[1]" if n in PORT_FLOWS else n, c, v, d) for k, n, c, v, d in VARIABLES]
     for stem, text in PORT_EXTRA:
         rows += [(Real, f"{stem}[{j}]", _CALC, _FIXED, f"wheel {j}: {text}")
@@ -117,35 +146,41 @@ SERIES_BELOW = 2.0  # |λh| under which γ_j is summed as a series (the recursio
 
 
 class _Track:
-    """One embedded fit with N ports (N = 1: one wheel; N >= 2: a bogie's receptance
-    matrix, ``B`` (n, N), ``C`` (N, n), ``positions`` and per-wheel ``static_deflection``):
-    modal data for exact stepping with numpy only."""
+    """One model with N ports (N = 1: one wheel; N >= 2: a bogie's receptance matrix,
+    ``B`` (n, N), ``C`` (N, n), ``positions`` and per-wheel ``static_deflection``): modal
+    data for exact stepping with numpy only."""
 
     def __init__(self, doc):
-        self.A = np.asarray(doc["A"], dtype=float)
-        n = self.A.shape[0]
-        self.B = np.asarray(doc["B"], dtype=float).reshape(n, -1)
-        self.N = self.B.shape[1]
-        self.C = np.asarray(doc["C"], dtype=float).reshape(self.N, n)
-        self.CA = self.C @ self.A
-        self.CB = self.C @ self.B  # (N, N) direct feed-through of the force to the velocity
-        self.outputs = np.vstack([self.C, self.CA])  # (w - w0, w' - CB ΔF) = outputs @ x
-        self.static_load = float(doc["static_load"])
-        self.w0 = np.asarray(doc["static_deflection"], dtype=float).reshape(-1)
-        if self.w0.size == 1:
-            self.w0 = np.repeat(self.w0, self.N)
-        self.positions = np.asarray(doc.get("positions", [0.0] * self.N), dtype=float)
-        self.band = tuple(float(b) for b in doc["band"])
-        self.order = int(doc["order"])
-        self.damping = str(doc["damping"])
-        if (self.A.shape != (n, n) or self.w0.size != self.N or self.positions.size != self.N
-                or not all(np.all(np.isfinite(a)) for a in (self.A, self.B, self.C, self.w0))
-                or not math.isfinite(self.static_load)):
+        A = np.asarray(doc["A"], dtype=float)
+        n = A.shape[0]
+        B = np.asarray(doc["B"], dtype=float).reshape(n, -1)
+        N = B.shape[1]
+        C = np.asarray(doc["C"], dtype=float).reshape(N, n)
+        w0 = np.asarray(doc["static_deflection"], dtype=float).reshape(-1)
+        if w0.size == 1:
+            w0 = np.repeat(w0, N)
+        positions = np.asarray(doc.get("positions", [0.0] * N), dtype=float)
+        static_load = float(doc["static_load"])
+        if (A.shape != (n, n) or w0.size != N or positions.size != N
+                or not all(np.all(np.isfinite(a)) for a in (A, B, C, w0))
+                or not math.isfinite(static_load)):
             raise ValueError("A, B, C shapes or values are not a valid fit")
-        lam, V = np.linalg.eig(self.A)
-        self._lam, self._V = lam, V
-        self._Vinv = np.linalg.inv(V)
-        self._VinvB = self._Vinv @ self.B
+        lam, V = np.linalg.eig(A)
+        self._setup(A, B, C, lam, V, np.linalg.inv(V), w0, static_load,
+                    tuple(float(b) for b in doc["band"]), int(doc["order"]),
+                    str(doc["damping"]), positions)
+
+    def _setup(self, A, B, C, lam, V, Vinv, w0, static_load, band, order, damping,
+               positions):
+        self.A, self.B, self.C, self.N = A, B, C, B.shape[1]
+        self.CA = C @ A
+        self.CB = C @ B  # (N, N) direct feed-through of the force to the velocity
+        self.cb = float(self.CB[0, 0])  # N = 1: the same as a number
+        self.outputs = np.vstack([C, self.CA])  # (w - w0, w' - CB ΔF) = outputs @ x
+        self.w0, self.static_load, self.positions = w0, static_load, positions
+        self.band, self.order, self.damping = band, order, damping
+        self._lam, self._V, self._Vinv = lam, V, Vinv
+        self._VinvB = Vinv @ B
 
     @classmethod
     def placeholder(cls):
@@ -153,6 +188,24 @@ class _Track:
         return cls({"A": [[-1.0]], "B": [[1.0]], "C": [[0.0]], "static_load": 0.0,
                     "static_deflection": 0.0, "band": [0.0, 0.0], "order": 1,
                     "damping": "none (fit resources missing)"})
+
+    @classmethod
+    def parallel(cls, a, b, lam, static_load, w0):
+        """The blend ``(1 - lam) a + lam b`` of two one-port models: state (x_a, x_b),
+        modal data from each part's own eigendecomposition (the parts' poles nearly
+        coincide: one eigendecomposition of the whole could mix them)."""
+        n, m = a.order, b.order
+        A = np.zeros((n + m, n + m))
+        A[:n, :n], A[n:, n:] = a.A, b.A
+        V = np.zeros((n + m, n + m), dtype=complex)
+        V[:n, :n], V[n:, n:] = a._V, b._V
+        Vinv = np.zeros_like(V)
+        Vinv[:n, :n], Vinv[n:, n:] = a._Vinv, b._Vinv
+        new = cls.__new__(cls)
+        new._setup(A, np.vstack([a.B, b.B]), np.hstack([(1 - lam) * a.C, lam * b.C]),
+                   np.concatenate([a._lam, b._lam]), V, Vinv, np.array([float(w0)]),
+                   float(static_load), a.band, n + m, a.damping, np.zeros(1))
+        return new
 
     def hold(self, h):
         """Exact ``(Φ, Γ)`` of the cubic hold: ``x⁺ = Φ x + Γ (ΔF, Ḟ, F̈, F⃛)``.
@@ -185,44 +238,215 @@ class _Track:
         return np.ascontiguousarray(Phi), np.ascontiguousarray(Gam)
 
 
+class _LoadGrid:
+    """The load-grid fits of one pad (one wheel): blend weights, static curve, blended
+    models (the grid models are decomposed on first use)."""
+
+    def __init__(self, doc):
+        grid = doc["grid"]
+        self.loads = [float(g["load"]) for g in grid]
+        self.origins = [float(o) for o in doc["origins"]]
+        self.w0 = [float(g["static_deflection"]) for g in grid]
+        self.slope = [float(g["static_compliance"]) for g in grid]
+        self.load_min, self.load_max = float(doc["load_min"]), float(doc["load_max"])
+        self.band, self.damping = [float(b) for b in doc["band"]], str(doc["damping"])
+        values = self.loads + self.origins + self.w0 + self.slope + [self.load_min,
+                                                                      self.load_max]
+        if (len(self.loads) < 2 or len(self.origins) != len(self.loads) - 1
+                or not all(math.isfinite(v) for v in values)
+                or any(b <= a for a, b in zip(self.loads, self.loads[1:]))):
+            raise ValueError("the load grid is not increasing or not finite")
+        self._docs = grid
+        self._models = [None] * len(grid)
+        self._blends = {}
+        self._scheduled = {}
+
+    def model(self, i):
+        """Grid model ``i`` as a :class:`_Track`."""
+        if self._models[i] is None:
+            g = self._docs[i]
+            self._models[i] = _Track({"A": g["A"], "B": g["B"], "C": g["C"],
+                                      "static_load": g["load"],
+                                      "static_deflection": g["static_deflection"],
+                                      "band": self.band, "order": len(g["A"]),
+                                      "damping": self.damping})
+        return self._models[i]
+
+    def weights(self, F):
+        """``(j, λ)``: the blend at ``F`` (N) is ``(1 - λ) model j + λ model j+1``;
+        ``λ = (sqrt(F - o_j) - sqrt(F_j - o_j)) / (sqrt(F_j+1 - o_j) - sqrt(F_j - o_j))``,
+        clamped to [0, 1] outside the grid."""
+        loads = self.loads
+        j = min(max(bisect_right(loads, F) - 1, 0), len(loads) - 2)
+        o = self.origins[j]
+        ra, rb = math.sqrt(loads[j] - o), math.sqrt(loads[j + 1] - o)
+        lam = (math.sqrt(max(F - o, 0.0)) - ra) / (rb - ra)
+        return j, min(max(lam, 0.0), 1.0)
+
+    def _interval(self, F):
+        loads = self.loads
+        j = min(bisect_right(loads, F) - 1, len(loads) - 2)
+        h = loads[j + 1] - loads[j]
+        return j, h, (F - loads[j]) / h
+
+    def static_deflection(self, F):
+        """``w0(F)`` (m): cubic Hermite through the grid's ``w0`` with the exact slopes;
+        linear outside the grid."""
+        if F < self.loads[0]:
+            return self.w0[0] + self.slope[0] * (F - self.loads[0])
+        if F > self.loads[-1]:
+            return self.w0[-1] + self.slope[-1] * (F - self.loads[-1])
+        j, h, t = self._interval(F)
+        w, m = self.w0, self.slope
+        return ((2 * t ** 3 - 3 * t ** 2 + 1) * w[j] + (t ** 3 - 2 * t ** 2 + t) * h * m[j]
+                + (3 * t ** 2 - 2 * t ** 3) * w[j + 1] + (t ** 3 - t ** 2) * h * m[j + 1])
+
+    def static_compliance(self, F):
+        """``dw0/dF`` (m/N) of the Hermite interpolant."""
+        if F < self.loads[0]:
+            return self.slope[0]
+        if F > self.loads[-1]:
+            return self.slope[-1]
+        j, h, t = self._interval(F)
+        w, m = self.w0, self.slope
+        return ((6 * t ** 2 - 6 * t) * (w[j] - w[j + 1]) / h
+                + (3 * t ** 2 - 4 * t + 1) * m[j] + (3 * t ** 2 - 2 * t) * m[j + 1])
+
+    def track(self, F):
+        """The model at the static load ``F`` (N, inside the range): the blend of its
+        grid neighbours, one grid model at a grid load."""
+        if F in self._blends:
+            return self._blends[F]
+        j, lam = self.weights(F)
+        w0 = self.static_deflection(F)
+        if lam == 0.0 or lam == 1.0:
+            base = self.model(j + int(lam))
+            track = base.__class__.__new__(base.__class__)
+            track.__dict__.update(base.__dict__)
+            track.w0, track.static_load = np.array([w0]), float(F)
+        else:
+            track = _Track.parallel(self.model(j), self.model(j + 1), lam, F, w0)
+        if len(self._blends) >= BLEND_CACHE:
+            self._blends.clear()
+        self._blends[F] = track
+        return track
+
+    def scheduled(self, f_filter):
+        if f_filter not in self._scheduled:
+            self._scheduled[f_filter] = _Scheduled(self, f_filter)
+        return self._scheduled[f_filter]
+
+
+class _Scheduled:
+    """The load-scheduled track of one pad (MODEL.md 8): filter ``F̄'' = ω_c² (F − F̄) −
+    2 ω_c F̄'`` and every grid model driven by ``F − F̄``; output
+    ``w0(F̄) + (1 − λ) y_j + λ y_{j+1}`` with the weights at ``F̄``."""
+
+    def __init__(self, grid, f_filter):
+        self.grid = grid
+        wc = 2 * math.pi * f_filter
+        self.Af = np.array([[0.0, 1.0], [-wc ** 2, -2 * wc]])
+        self.Bf = np.array([0.0, wc ** 2])
+        models = [grid.model(i) for i in range(len(grid.loads))]
+        g, n = len(models), max(m.order for m in models)
+        self.n = n
+        self.A, self.B, self.C = np.zeros((g, n, n)), np.zeros((g, n)), np.zeros((g, n))
+        for i, m in enumerate(models):
+            k = m.order
+            self.A[i, :k, :k], self.B[i, :k], self.C[i, :k] = m.A, m.B[:, 0], m.C[0]
+        self.orders = [m.order for m in models]
+        self._cache = {}
+
+    def hold(self, h):
+        """Exact maps of the cubic hold of the total force ``(F, Ḟ, F̈, F⃛)``:
+        ``(Φ_ff (2,2), Γ_f (2,4), Φ_xf (g,n,2), Φ_xx (g,n,n), Γ_x (g,n,4))`` from the
+        matrix exponential of (filter, grid model i, input polynomial)."""
+        pair = self._cache.get(h)
+        if pair is not None:
+            return pair
+        from scipy.linalg import expm
+        g, n = self.A.shape[:2]
+        Pxf, Pxx, Gx = np.zeros((g, n, 2)), np.zeros((g, n, n)), np.zeros((g, n, 4))
+        Pff = Gf = None
+        for i, k in enumerate(self.orders):
+            M = np.zeros((6 + k, 6 + k))
+            M[:2, :2], M[:2, 2 + k] = self.Af, self.Bf
+            M[2:2 + k, 0] = -self.B[i, :k]  # input of the grid model: F − F̄
+            M[2:2 + k, 2:2 + k] = self.A[i, :k, :k]
+            M[2:2 + k, 2 + k] = self.B[i, :k]
+            M[2 + k:5 + k, 3 + k:6 + k] = np.eye(3)  # (F, Ḟ, F̈, F⃛)' = (Ḟ, F̈, F⃛, 0)
+            E = expm(M * h)
+            Pff, Gf = E[:2, :2], E[:2, 2 + k:]
+            Pxf[i, :k], Pxx[i, :k, :k], Gx[i, :k] = E[2:2 + k, :2], E[2:2 + k, 2:2 + k], \
+                E[2:2 + k, 2 + k:]
+        if len(self._cache) >= CACHE_SIZE:
+            self._cache.clear()
+        pair = self._cache[h] = (Pff, Gf, Pxf, Pxx, Gx)
+        return pair
+
+    def outputs(self, xf, X, force_end):
+        """``(w, w')`` at the filter state ``xf`` and model states ``X`` (g, n) under the
+        force ``force_end`` (N); ``w'`` leaves out the moving weights' term ``λ' y``."""
+        grid = self.grid
+        j, lam = grid.weights(xf[0])
+        c = self.C[j:j + 2]
+        x = X[j:j + 2]
+        wts = (1 - lam, lam)
+        dyn = wts[0] * float(c[0] @ x[0]) + wts[1] * float(c[1] @ x[1])
+        u = force_end - xf[0]
+        vel = grid.static_compliance(xf[0]) * xf[1]
+        for k in range(2):
+            vel += wts[k] * float(c[k] @ (self.A[j + k] @ x[k] + self.B[j + k] * u))
+        return grid.static_deflection(xf[0]) + dyn, vel
+
+
 class RailTrack(Fmi2Slave):
     author = "railtrack"
     description = ("Track under one wheel: UIC 60 rail on a nonhomogeneous two-layer "
                    "foundation (rail pad, sleeper mass, ballast), linearised about the static "
-                   "wheel load; causal-damping state-space fit of the rail receptance.")
+                   "wheel load the host sets (blend of load-grid fits); causal-damping "
+                   "state-space fit of the rail receptance.")
     license = "MIT"
     version = "0.1.0"
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        folder = Path(self.resources or ".") / FIT_FOLDER
+        folder = Path(self.resources or ".")
         self._messages = {}
+        self._warned = set()
         self._initialised = False
-        self._tracks, self._load_error = {}, None
+        self._tracks, self._grids, self._load_error = {}, {}, None
         # a multi-port FMU carries one MIMO fit (bogie.json, N >= 2 ports, one pad)
-        names = ([BOGIE_FIT] if (folder / BOGIE_FIT).exists()
-                 else [f"{p}.json" for p in PADS])
+        bogie = (folder / FIT_FOLDER / BOGIE_FIT).exists()
+        names = ([f"{FIT_FOLDER}/{BOGIE_FIT}"] if bogie else
+                 [f"{FIT_FOLDER}/{p}.json" for p in PADS]
+                 + [f"{LOAD_FIT_FOLDER}/{p}.json" for p in PADS])
         for name in names:  # a bad resource must not raise here: instantiation would be fatal
             try:
                 doc = json.loads((folder / name).read_text())
-                self._tracks[doc.get("pad", name[:-5]) if name == BOGIE_FIT
-                             else name[:-5]] = _Track(doc)
+                pad = Path(name).stem
+                if name.startswith(LOAD_FIT_FOLDER):
+                    self._grids[pad] = _LoadGrid(doc)
+                else:
+                    self._tracks[doc.get("pad", pad) if bogie else pad] = _Track(doc)
             except Exception as exc:
-                self._load_error = (f"fit resource {FIT_FOLDER}/{name} is missing or corrupt "
+                self._load_error = (f"fit resource {name} is missing or corrupt "
                                     f"({type(exc).__name__}: {exc}); rebuild the FMU")
                 break
         if self._load_error:
-            self._tracks = {}
+            self._tracks, self._grids = {}, {}
         medium = (self._tracks.get("medium") or next(iter(self._tracks.values()), None)
                   or _Track.placeholder())
         self.n_ports = N = medium.N
         self.pad = "medium" if "medium" in self._tracks or not self._tracks else \
             next(iter(self._tracks))
         self.static_load = medium.static_load
-        # port values: inputs (total force, its rates 1..3) and outputs, one column per port
-        self._u = np.zeros((4, N))
-        self._u[0] = medium.static_load
-        self._disp, self._vel = medium.w0.copy(), np.zeros(N)
+        self.load_filter_frequency = 0.0
+        # port values as flat lists: inputs (the ports' total forces, then their rates 1..3,
+        # the host's per-step vector) and outputs (displacements, then velocities)
+        self._uin = [medium.static_load] * N + [0.0] * (3 * N)
+        self._out = medium.w0.tolist() + [0.0] * N
+        self._force_set = False  # the host set a contact_force before initialisation
         self._w0, self._pos = medium.w0.copy(), medium.positions.copy()
         self.static_deflection = float(medium.w0[0])
         self.fit_band_low, self.fit_band_high = medium.band
@@ -231,30 +455,33 @@ class RailTrack(Fmi2Slave):
         self._time = 0.0
         self._x = np.zeros(medium.order)
         self._active = None
-        self._selected = None  # (pad, static_load) that _select last accepted
+        self._sched = None  # the _Scheduled track of a load-scheduled run
+        self._xf = None  # its filter state (F̄, F̄')
+        self._selected = None  # (pad, static_load, filter) that _select last accepted
         self._cache = {}
         self._vrs = port_value_references(N)
         # the host's per-step vectors: the forces of all ports, then their rates 1..3
+        self._vr_force = self._vrs["contact_force"]
         self._vr_cubic = (self._vrs["contact_force"] + self._vrs["contact_force_rate"]
                           + self._vrs["contact_force_rate2"] + self._vrs["contact_force_rate3"])
         self._vr_out = self._vrs["rail_displacement"] + self._vrs["rail_velocity"]
 
-        arrays = {"contact_force": (self._u, 0), "contact_force_rate": (self._u, 1),
-                  "contact_force_rate2": (self._u, 2), "contact_force_rate3": (self._u, 3)}
+        rows = {"contact_force": 0, "contact_force_rate": 1, "contact_force_rate2": 2,
+                "contact_force_rate3": 3}
         for kind, name, causality, variability, description in port_variables(N):
             initial = (Fmi2Initial.calculated if causality in (
                 Fmi2Causality.output, Fmi2Causality.calculatedParameter) else None)
             stem, _, idx = name.partition("[")
             j = int(idx[:-1]) - 1 if idx else 0
             getter = setter = None
-            if stem in arrays:
-                arr, row = arrays[stem]
-                getter = (lambda a=arr, r=row, j=j: float(a[r, j]))
-                setter = (lambda v, a=arr, r=row, j=j: a.__setitem__((r, j), v))
+            if stem in rows:
+                k = rows[stem] * N + j
+                getter = (lambda k=k: float(self._uin[k]))
+                setter = (lambda v, k=k: self._set_input(k, v))
             elif stem == "rail_displacement":
-                getter = (lambda j=j: float(self._disp[j]))
+                getter = (lambda j=j: float(self._out[j]))
             elif stem == "rail_velocity":
-                getter = (lambda j=j: float(self._vel[j]))
+                getter = (lambda j=j: float(self._out[N + j]))
             elif stem == "wheel_position":
                 getter = (lambda j=j: float(self._pos[j]))
             elif stem == "static_deflection" and idx:
@@ -263,39 +490,70 @@ class RailTrack(Fmi2Slave):
                                         initial=initial, description=description,
                                         getter=getter, setter=setter))
 
+    def _set_input(self, k, value):
+        self._uin[k] = value
+        if k < self.n_ports and not self._initialised:
+            self._force_set = True
+
     # --- set-up ----------------------------------------------------------------------------
 
     def _select(self):
-        """Activate the chosen pad's fit; returns an error message or None."""
+        """Activate the model of the chosen pad, static load and load filter; returns an
+        error message or None."""
+        key = (self.pad, self.static_load, self.load_filter_frequency)
+        if key == self._selected:
+            return None
         if self.pad not in self._tracks:
             allowed = ", ".join(self._tracks) if self.n_ports > 1 else "soft, medium, stiff"
             return f"unknown pad {self.pad!r}; allowed: {allowed}"
-        track = self._tracks[self.pad]
-        if not math.isclose(self.static_load, track.static_load, rel_tol=1e-9):
-            return (f"static_load = {self.static_load!r} N, but the fits were made for "
-                    f"{track.static_load!r} N; rebuild the FMU for another load")
-        self._selected = (self.pad, self.static_load)
-        if self._active is not track:
-            self._active, self._cache = track, {}
+        F, f_filter = self.static_load, self.load_filter_frequency
+        if not math.isfinite(F):
+            return f"static_load must be finite, got {F!r}"
+        sched = None
+        if self.n_ports > 1:
+            track = self._tracks[self.pad]
+            if not math.isclose(F, track.static_load, rel_tol=1e-9):
+                return (f"static_load = {F!r} N, but this multi-port FMU serves "
+                        f"{track.static_load!r} N only (allowed range {track.static_load:.6g} "
+                        f"to {track.static_load:.6g} N)")
+        else:
+            grid = self._grids[self.pad]
+            if not grid.load_min <= F <= grid.load_max:
+                return (f"static_load = {F!r} N is outside the range served with pad "
+                        f"{self.pad!r}: allowed {grid.load_min:.6g} to {grid.load_max:.6g} N")
+            if not (math.isfinite(f_filter) and 0.0 <= f_filter <= FILTER_MAX):
+                return (f"load_filter_frequency = {f_filter!r} Hz is outside the allowed "
+                        f"range 0 to {FILTER_MAX:g} Hz")
+            track = grid.track(F)
+            if f_filter > 0:
+                sched = grid.scheduled(f_filter)
+        self._selected = key
+        self._active, self._cache, self._sched = track, {}, sched
+        if sched is None:
             self._x = np.zeros(track.order)
-            self._w0[:] = track.w0
-            self.static_deflection = float(track.w0[0])
-            self.fit_band_low, self.fit_band_high = track.band
-            self.fit_order = track.order
-            self.damping_law = track.damping
-            self._disp[:], self._vel[:] = track.w0, 0.0
+            self._xf = None
+        else:  # at rest in equilibrium under static_load
+            self._x = np.zeros((len(grid.loads), sched.n))
+            self._xf = np.array([F, 0.0])
+        N = self.n_ports
+        self._w0[:] = track.w0
+        self.static_deflection = float(track.w0[0])
+        self.fit_band_low, self.fit_band_high = track.band
+        self.fit_order = track.order
+        self.damping_law = track.damping
+        self._out = track.w0.tolist() + [0.0] * N
         return None
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self._time = float(start_time)
 
-    def _log_error(self, text):
+    def _log_error(self, text, status=Fmi2Status.error, category=_ERROR_CATEGORY):
         """Log at status error, reusing the text objects (pythonfmu keeps each one alive)."""
         if text not in self._messages:
             if len(self._messages) >= MESSAGES:
                 text = "further refusals (reasons no longer logged in full)"
             self._messages.setdefault(text, text)
-        self.log(self._messages[text], Fmi2Status.error, _ERROR_CATEGORY)
+        self.log(self._messages[text], status, category)
 
     def _port_name(self, stem, j):
         return stem if self.n_ports == 1 else f"{stem}[{j + 1}]"
@@ -303,13 +561,13 @@ class RailTrack(Fmi2Slave):
     def exit_initialization_mode(self):
         error = self._load_error or self._select()
         if not error:
-            if not math.isfinite(self.static_load):
-                error = f"static_load must be finite, got {self.static_load!r}"
-            else:
-                bad = np.nonzero(~np.isfinite(self._u[0]))[0]
-                if bad.size:
-                    error = (f"{self._port_name('contact_force', bad[0])} must be finite, got "
-                             f"{self._u[0, bad[0]]!r}")
+            N = self.n_ports
+            if not self._force_set:  # at rest in equilibrium under static_load
+                self._uin[:N] = [float(self.static_load)] * N
+            bad = [j for j in range(N) if not math.isfinite(self._uin[j])]
+            if bad:
+                error = (f"{self._port_name('contact_force', bad[0])} must be finite, got "
+                         f"{self._uin[bad[0]]!r}")
         if error:
             self.log(error, Fmi2Status.error, _ERROR_CATEGORY)
             # PythonFMU reports a raised exception as fmi2Fatal: the only non-OK status here
@@ -322,10 +580,20 @@ class RailTrack(Fmi2Slave):
         self._log_error(reason)
         return False
 
+    def _bad_input(self):
+        """Reason text for the first non-finite input, or None."""
+        N = self.n_ports
+        for k, value in enumerate(self._uin):
+            if not math.isfinite(value):
+                stem = ("contact_force", "contact_force_rate", "contact_force_rate2",
+                        "contact_force_rate3")[k // N]
+                return f"{self._port_name(stem, k % N)} must be finite, got {value!r}"
+        return None
+
     def do_step(self, current_time, step_size):
         if self._load_error:
             return self._refuse(self._load_error)
-        if self._selected != (self.pad, self.static_load):
+        if self._selected != (self.pad, self.static_load, self.load_filter_frequency):
             error = self._select()
             if error:
                 return self._refuse(error)
@@ -339,28 +607,59 @@ class RailTrack(Fmi2Slave):
         if current_time > self._time + tol:
             return self._refuse(f"step starts at t = {current_time!r} s, but the previous one "
                                 f"ended at {self._time!r} s")
+        u = self._uin
+        if not math.isfinite(sum(u)):
+            reason = self._bad_input()
+            if reason:
+                return self._refuse(reason)
+        if self._sched is not None:
+            return self._scheduled_step(current_time, h)
         track = self._active
-        u = self._u.copy()
-        u[0] -= track.static_load
-        if not np.all(np.isfinite(u)):
-            k, j = (int(i[0]) for i in np.nonzero(~np.isfinite(u)))
-            stem = ("contact_force", "contact_force_rate", "contact_force_rate2",
-                    "contact_force_rate3")[k]
-            return self._refuse(f"{self._port_name(stem, j)} must be finite, got "
-                                f"{self._u[k, j]!r}")
+        N = self.n_ports
         pair = self._cache.get(h)
         if pair is None:
             if len(self._cache) >= CACHE_SIZE:
                 self._cache.clear()
             pair = self._cache[h] = track.hold(h)
-        x = pair[0].dot(self._x)
-        x += pair[1].dot(u.reshape(-1))
-        self._x = x
-        y = track.outputs.dot(x)
-        N = self.n_ports
-        dF_end = u[0] + h * (u[1] + h * (u[2] / 2 + h * u[3] / 6))  # the cubic at t0 + h
-        self._disp = track.w0 + y[:N]
-        self._vel = y[N:] + track.CB.dot(dF_end)
+        F0 = track.static_load
+        if N == 1:  # scalar arithmetic: the common case, a third of the array version's cost
+            dF = u[0] - F0
+            x = pair[0].dot(self._x)
+            x += pair[1].dot((dF, u[1], u[2], u[3]))
+            self._x = x
+            y, yd = track.outputs.dot(x).tolist()
+            dF_end = dF + h * (u[1] + h * (u[2] / 2 + h * u[3] / 6))  # the cubic at t0 + h
+            self._out = [track.w0[0] + y, yd + track.cb * dF_end]
+        else:
+            U = np.reshape(u, (4, N))
+            U[0] -= F0
+            x = pair[0].dot(self._x)
+            x += pair[1].dot(U.reshape(-1))
+            self._x = x
+            y = track.outputs.dot(x)
+            dF_end = U[0] + h * (U[1] + h * (U[2] / 2 + h * U[3] / 6))
+            self._out = (track.w0 + y[:N]).tolist() + (y[N:] + track.CB.dot(dF_end)).tolist()
+        self._time = current_time + h
+        return True
+
+    def _scheduled_step(self, current_time, h):
+        sched, u = self._sched, self._uin
+        Pff, Gf, Pxf, Pxx, Gx = sched.hold(h)
+        xf = self._xf
+        X = (Pxx @ self._x[:, :, None])[..., 0]
+        X += Pxf @ xf
+        X += Gx @ u
+        self._x = X
+        self._xf = xf = Pff @ xf + Gf @ u
+        grid = sched.grid
+        if not grid.load_min <= xf[0] <= grid.load_max and "range" not in self._warned:
+            self._warned.add("range")
+            self._log_error(f"the filtered load {xf[0]:.6g} N at t = {current_time + h:.6g} s "
+                            f"left the served range {grid.load_min:.6g} to "
+                            f"{grid.load_max:.6g} N: the model is held at the range end "
+                            "(warned once)", Fmi2Status.warning, _WARNING_CATEGORY)
+        F_end = u[0] + h * (u[1] + h * (u[2] / 2 + h * u[3] / 6))
+        self._out = list(sched.outputs(xf, X, F_end))
         self._time = current_time + h
         return True
 
@@ -384,16 +683,18 @@ class RailTrack(Fmi2Slave):
         return ok
 
     def set_real(self, vrs, values):
-        N = self.n_ports
-        if vrs == self._vr_cubic[:N]:  # fast paths of the co-simulation loop
-            self._u[0] = values
-        elif vrs == self._vr_cubic:
-            self._u[:] = np.reshape(values, (4, N))
+        if vrs == self._vr_cubic:  # fast paths of the co-simulation loop
+            self._uin = list(values)
+        elif vrs == self._vr_force:
+            self._uin[:self.n_ports] = values
         else:
             keep = set(self._settable(vrs, Real))
             for vr, value in zip(vrs, values):
                 if vr in keep:
                     self.vars[vr].setter(value)
+            return
+        if not self._initialised:
+            self._force_set = True
 
     def set_string(self, vrs, values):
         keep = set(self._settable(vrs, String))
@@ -403,7 +704,7 @@ class RailTrack(Fmi2Slave):
 
     def get_real(self, vrs):
         if vrs == self._vr_out:
-            return self._disp.tolist() + self._vel.tolist()
+            return self._out
         out = []
         for vr in vrs:
             var = self.vars.get(vr)
@@ -417,15 +718,17 @@ class RailTrack(Fmi2Slave):
     # --- FMU state: the state vector is not a registered variable ---------------------------
 
     def _get_fmu_state(self):
-        return {"pad": self.pad, "static_load": self.static_load, "time": self._time,
-                "u": self._u.tolist(), "x": [float(v) for v in self._x],
-                "disp": self._disp.tolist(), "vel": self._vel.tolist()}
+        return {"pad": self.pad, "static_load": self.static_load,
+                "filter": self.load_filter_frequency, "time": self._time,
+                "u": list(self._uin), "x": self._x.tolist(), "out": list(self._out),
+                "xf": None if self._xf is None else self._xf.tolist()}
 
     def _set_fmu_state(self, state):
         self.pad, self.static_load = state["pad"], state["static_load"]
+        self.load_filter_frequency = state["filter"]
         self._select()
-        self._u[:] = state["u"]
+        self._uin = list(state["u"])
         self._time = state["time"]
-        self._x = np.asarray(state["x"], dtype=float)
-        self._disp = np.asarray(state["disp"], dtype=float)
-        self._vel = np.asarray(state["vel"], dtype=float)
+        self._x = np.array(state["x"], dtype=float)
+        self._out = list(state["out"])
+        self._xf = None if state["xf"] is None else np.array(state["xf"], dtype=float)

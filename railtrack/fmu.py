@@ -5,7 +5,12 @@
 PythonFMU writes the archive; two repairs of its model description follow so that
 ``fmpy validate`` accepts it: ``ModelStructure/InitialUnknowns`` lists every output and
 calculated parameter with ``initial="calculated"`` (PythonFMU leaves it empty), and the
-Real variables carry their units (PythonFMU has no unit attribute).
+Real variables carry their units (PythonFMU has no unit attribute), and ``static_load``
+its served range (min/max) and ``load_filter_frequency`` its limits.
+
+A one-wheel FMU embeds, beside the fixed-load fits ``railtrack_fits/<pad>.json``, the
+load-grid fits ``railtrack_load_fits/<pad>.json`` in a compact form (:func:`compact_load_fits`:
+the grid models, the static curve and the blend origins; no fit records or dense check).
 """
 import json
 import shutil
@@ -18,10 +23,12 @@ from xml.etree import ElementTree as ET
 from .errors import RailtrackError
 from .extras import need
 from .fits import bogie_layout, load_bogie_fit, load_fit
+from .loadfits import read_load_fits
 from .resources import FMU_BUILD_DIR, FMU_SRC
 from .track import PAD_NAMES, load_parameters
 
 __all__ = ["FMU_NAME", "FMU_SRC", "SLAVE_SOURCE", "DEFAULT_OUT", "FMU_KINDS", "build_fmu",
+           "compact_load_fits", "served_range",
            "build_fmus"]
 
 # fmu_src/ of the source tree, or its copy inside an installed package (resources.py)
@@ -32,15 +39,22 @@ FMU_KINDS = ("python", "native", "native3")
 UNITS = {"contact_force": "N", "rail_displacement": "m", "rail_velocity": "m/s",
          "static_load": "N", "static_deflection": "m", "fit_band_low": "Hz",
          "fit_band_high": "Hz", "contact_force_rate": "N/s", "contact_force_rate2": "N/s2",
-         "contact_force_rate3": "N/s3", "wheel_position": "m"}
+         "contact_force_rate3": "N/s3", "wheel_position": "m", "load_filter_frequency": "Hz"}
+LOAD_FILTER_MAX = 20.0
+"""Largest ``load_filter_frequency``, Hz (the slave's ``FILTER_MAX``)."""
+_GRID_KEYS = ("load", "A", "B", "C", "static_deflection", "static_compliance")
 BASE_UNITS = {"N": {"kg": "1", "m": "1", "s": "-2"}, "m": {"m": "1"},
               "m/s": {"m": "1", "s": "-1"}, "Hz": {"s": "-1"},
               "N/s": {"kg": "1", "m": "1", "s": "-3"}, "N/s2": {"kg": "1", "m": "1", "s": "-4"},
               "N/s3": {"kg": "1", "m": "1", "s": "-5"}}
 
 
-def _fix_model_description(xml_bytes):
+def _fix_model_description(xml_bytes, load_range=None):
+    """The repaired model description; ``load_range`` ``(min, max)`` (N) of ``static_load``."""
     root = ET.fromstring(xml_bytes)
+    limits = {"load_filter_frequency": (0.0, LOAD_FILTER_MAX)}
+    if load_range is not None:
+        limits["static_load"] = load_range
     units = ET.Element("UnitDefinitions")
     for name, base in BASE_UNITS.items():
         ET.SubElement(ET.SubElement(units, "Unit", name=name), "BaseUnit", base)
@@ -52,6 +66,9 @@ def _fix_model_description(xml_bytes):
         stem = sv.get("name").partition("[")[0]  # port j of a multi-port FMU: "stem[j]"
         if real is not None and stem in UNITS:
             real.set("unit", UNITS[stem])
+        if real is not None and stem in limits:
+            real.set("min", repr(float(limits[stem][0])))
+            real.set("max", repr(float(limits[stem][1])))
         if sv.get("initial") == "calculated" or (sv.get("causality") == "output"
                                                   and sv.get("initial") is None):
             initial.append(i)
@@ -81,6 +98,25 @@ def fit_documents(params, positions=None):
     return [load_bogie_fit(params, positions)]
 
 
+def compact_load_fits(doc):
+    """What the slave needs of a load-fits document (``railtrack.loadfits``): the range,
+    the blend origins, per grid load the model and the static curve (drops the fit records
+    and the dense check, about half the text)."""
+    keep = ("pad", "load_min", "load_max", "static_load", "transition_loads", "origins",
+            "blend", "static_curve", "band", "damping", "parameter_digest", "fit_digest",
+            "parameter_set", "units")
+    out = {k: doc[k] for k in keep}
+    out["grid"] = [{k: g[k] for k in _GRID_KEYS} for g in doc["grid"]]
+    return out
+
+
+def served_range(load_docs):
+    """``(min, max)`` of ``static_load`` (N) that every pad serves: the largest
+    ``load_min`` and the smallest ``load_max`` of the load-fits documents."""
+    return (max(float(d["load_min"]) for d in load_docs),
+            min(float(d["load_max"]) for d in load_docs))
+
+
 def build_fmu(out=DEFAULT_OUT, params_path=None, positions=None):
     """Build ``out/RailTrack.fmu``; returns its path.
 
@@ -94,12 +130,17 @@ def build_fmu(out=DEFAULT_OUT, params_path=None, positions=None):
 
     params = load_parameters(params_path)
     docs = fit_documents(params, positions)
+    # one wheel: the load grids (any static load); several: the parameter set's load only
+    load_docs = ([compact_load_fits(read_load_fits(params, pad)) for pad in PAD_NAMES]
+                 if len(docs) > 1 else [])  # len(docs) == 1: the bogie fit
+    load_range = served_range(load_docs) if load_docs else (params.load, params.load)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="railtrack_fmu_") as tmp:
         tmp = Path(tmp)
         fits = tmp / "railtrack_fits"
         fits.mkdir()
+        project_files = [fits]
         source = SLAVE_SOURCE
         if len(docs) == 1:
             (fits / "bogie.json").write_text(json.dumps(docs[0]))
@@ -110,9 +151,14 @@ def build_fmu(out=DEFAULT_OUT, params_path=None, positions=None):
         else:
             for d in docs:
                 (fits / f"{d['pad']}.json").write_text(json.dumps(d))
+            grids = tmp / "railtrack_load_fits"
+            grids.mkdir()
+            for d in load_docs:
+                (grids / f"{d['pad']}.json").write_text(json.dumps(d, separators=(",", ":")))
+            project_files.append(grids)
         raw = tmp / "raw" / FMU_NAME
         try:
-            FmuBuilder.build_FMU(source, dest=raw, project_files=[fits],
+            FmuBuilder.build_FMU(source, dest=raw, project_files=project_files,
                                  needsExecutionTool="true",
                                  canHandleVariableCommunicationStepSize="true",
                                  canGetAndSetFMUstate="true", canSerializeFMUstate="true")
@@ -123,7 +169,7 @@ def build_fmu(out=DEFAULT_OUT, params_path=None, positions=None):
             for item in src.infolist():
                 data = src.read(item.filename)
                 if item.filename == "modelDescription.xml":
-                    data = _fix_model_description(data)
+                    data = _fix_model_description(data, load_range)
                 dst.writestr(item, data)
         target = out / FMU_NAME
         shutil.move(str(final), str(target.with_suffix(".fmu.tmp")))

@@ -190,7 +190,13 @@ def test_bad_input_is_an_error_status_with_a_reason(params, unzipped, capfd, wha
 
 
 @pytest.mark.parametrize("start,needle", [(["pad", "hard"], "unknown pad 'hard'"),
-                                          (["static_load", "90000"], "static_load = 90000.0"),
+                                          (["static_load", "10000"],
+                                           "static_load = 10000.0 N is outside the range served "
+                                           "with pad 'medium': allowed 20000 to 142500 N"),
+                                          (["static_load", "150000"], "allowed 20000 to 142500"),
+                                          (["load_filter_frequency", "25"],
+                                           "load_filter_frequency = 25.0 Hz is outside the "
+                                           "allowed range 0 to 20 Hz"),
                                           (["contact_force", "nan"], "contact_force must be")])
 def test_bad_start_values_stop_fmpy_simulate(fmu_path, start, needle):
     """PythonFMU can only say fmi2Fatal from exitInitializationMode and shows messages only

@@ -437,8 +437,9 @@ def _write_atomic(path, write, *more):
 
 def cmd_simulate(args):
     from pathlib import Path
-    from .cosim import InProcessTrack, TrackFMU, check_step, resolve_fmu, simulate
+    from .cosim import InProcessTrack, TrackFMU, check_step, resolve_fmu, served_load, simulate
     p = _params(args)
+    load = served_load(p, args.pad, args.load)  # before anything is built or written
     speed = _speed(args, p)
     out = Path(args.out)
     if out.suffix != ".csv":
@@ -449,7 +450,8 @@ def cmd_simulate(args):
     rough, rmeta, rdoc = _roughness(args, p, speed, args.step)
     # guard rails before anything is built or run: Nyquist, stability, the chosen step
     args.tolerance = 0.01 if args.tolerance is None else args.tolerance
-    args.step, info = check_step(p, args.pad, rough, args.step, args.scheme, args.tolerance)
+    args.step, info = check_step(p, args.pad, rough, args.step, args.scheme, args.tolerance,
+                                 load)
     _chosen_step(args, info)
     n = _steps(args.duration, args.step)
     if args.roughness == "random" and info["step_chosen"]:
@@ -460,18 +462,19 @@ def cmd_simulate(args):
         0.05 if args.roughness in ("random", "profile") else 0.0)
     if not (np.isfinite(ramp) and ramp >= 0):
         raise ParameterError(f"--ramp must be finite and >= 0 s, got {args.ramp}")
-    track = InProcessTrack(p, args.pad) if args.in_process else \
-        TrackFMU(resolve_fmu(p, args.fmu, log), args.pad)
+    track = InProcessTrack(p, args.pad, load) if args.in_process else \
+        TrackFMU(resolve_fmu(p, args.fmu, log), args.pad,
+                 static_load=None if args.load is None else load)
     update, close = _progress_bar(args, n, "simulate")
     try:
         run = simulate(track, p, rough, args.duration, args.step, args.scheme, update, ramp,
-                       args.output_interval, args.tolerance)
+                       args.output_interval, args.tolerance, load=load)
     finally:
         close()
         track.close()
     cols = run.columns()
     force_note = ("N, at t" if args.scheme == "hermite" else "N (held over [t, t+step])")
-    meta = {MARKER: "simulate", "command": "simulate", "pad": args.pad,
+    meta = {MARKER: "simulate", "command": "simulate", "pad": args.pad, "load": load,
             "roughness": args.roughness, "speed": speed, "duration": run.meta["duration"],
             "step": args.step, "scheme": args.scheme, "track": "in-process" if args.in_process
             else "FMU", "fmu": None if args.in_process else str(getattr(track, "path", "")),
@@ -509,8 +512,10 @@ def _compare(args, out, fmu=None, plots=True):
     """Run a comparison, write its plots and JSON table into ``out``; returns (cmp, doc)."""
     from pathlib import Path
     from .compare import compare_random
+    from .cosim import served_load
     from .plots import plot_comparison, plot_time_series
     p = _params(args)
+    load = served_load(p, args.pad, getattr(args, "load", None))  # before anything is made
     speed = _speed(args, p)
     _seed(args)
     positive("--window", args.window, "s")
@@ -526,12 +531,12 @@ def _compare(args, out, fmu=None, plots=True):
         cmp = compare_random(p, args.pad, None, args.window, args.settle, args.step, args.seed,
                              args.fmu if fmu is None else fmu, progress=update,
                              scheme=args.scheme, tolerance=args.tolerance or 0.01, log=log,
-                             speed_ms=speed, psd=psd)
+                             speed_ms=speed, psd=psd, load=load)
     finally:
         close()
     if not plots:
         return cmp, cmp.to_dict()
-    extra = f"wheel load {p.load / 1e3:.0f} kN; roughness {rdoc['name']}"
+    extra = f"wheel load {load / 1e3:.4g} kN; roughness {rdoc['name']}"
     files = [plot_comparison(cmp, out / f"compare_{args.pad}.png", extra),
              plot_time_series(cmp.run, out / f"time_series_{args.pad}.png", t_start=args.settle,
                               caption=f"{args.pad} pad; {speed * 3.6:.0f} km/h; {extra}; "
@@ -865,6 +870,7 @@ def build_parser():
     c.add_argument("--output-interval", type=float, help="time between CSV rows, s, a whole "
                    "number of steps (default: every step; the stepping is unchanged)")
     c.add_argument("--out", required=True, help="CSV file (a FILE.json sidecar is written)")
+    add_load_option(c)
     cli_wheels.add_wheel_options(c, cli_wheels.simulate)
     c.add_argument("--in-process", action="store_true",
                    help="step the fitted model in-process instead of through the FMU")
@@ -879,6 +885,7 @@ def build_parser():
     c.add_argument("--seed", type=int, default=0, help="random roughness seed")
     _roughness_psd_options(c)
     c.add_argument("--out", help="folder for plots and the JSON table (default results)")
+    add_load_option(c)
     cli_wheels.add_wheel_options(c, cli_wheels.compare)
     c = command("demo", cmd_demo, "The main job: build the FMU, compare time and frequency "
                 "domain for the medium pad at 160 km/h, write plots and a report.",

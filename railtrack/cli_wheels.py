@@ -8,7 +8,7 @@ JSON keys (README, "Several wheels on one rail"): (``wheels``, ``segments``, ``m
 import numpy as np
 
 from .cli import _params, _psd, _speed, cplx, emit, frequency_grid
-from .errors import require
+from .errors import ParameterError, require
 from .multiwheel import wheel_positions
 
 __all__ = ["add_wheel_options", "positions_of"]
@@ -50,6 +50,14 @@ def positions_of(args):
     listed = None if args.positions is None else [
         v.strip() for v in args.positions.split(",") if v.strip()]
     return wheel_positions(args.wheels, args.spacing, listed)
+
+
+def _single_load(args, p):
+    """``simulate``/``compare`` with several wheels: the multi-port FMUs serve the parameter
+    set's load only."""
+    if args.load is not None and args.load != p.load:
+        raise ParameterError(f"--load {args.load:.6g} N with several wheels: the multi-port "
+                             f"FMU serves the parameter set's load only ({p.load:.6g} N)")
 
 
 def _wheels_doc(args, x):
@@ -208,6 +216,7 @@ def simulate(args, x):
         from .cli import cmd_simulate
         return cmd_simulate(args)
     p = _params(args)
+    _single_load(args, p)
     speed = _speed(args, p)
     require(not args.in_process, "--in-process is not available with several wheels; the "
             "multi-port FMU is used")
@@ -262,6 +271,7 @@ def compare(args, x):
     require(args.scheme in (None, "hermite"), f"--scheme {args.scheme}: several wheels are "
             "coupled with --scheme hermite only")
     p = _params(args)
+    _single_load(args, p)
     speed = _speed(args, p)
     psd, rdoc = _psd(args, p)
     step = 1e-4 if args.step is None and args.tolerance is None else args.step

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .cosim import TrackFMU, check_step, resolve_fmu, simulate
+from .cosim import TrackFMU, check_step, resolve_fmu, served_load, simulate
 from .equilibrium import equilibrium_of
 from .errors import positive, require
 from .excitation import random_roughness
@@ -109,7 +109,8 @@ def _random_run(params, speed, window, settle, seed, psd, step, check, chosen=No
 
 def compare_random(params, pad="medium", speed=None, window=4.0, settle=0.5, step=1e-4,
                    seed=0, fmu_path=None, progress=None, track=None, scheme="hermite",
-                   tolerance=0.01, log=None, *, speed_kmh=None, speed_ms=None, psd=None):
+                   tolerance=0.01, log=None, *, speed_kmh=None, speed_ms=None, psd=None,
+                   load=None):
     """Random-roughness run through the FMU and its band comparison (bands 31.5–630 Hz).
 
     ``speed_kmh`` (km/h) or ``speed_ms`` (m/s): running speed (default: the parameter
@@ -119,20 +120,25 @@ def compare_random(params, pad="medium", speed=None, window=4.0, settle=0.5, ste
     :class:`~railtrack.cosim.InProcessTrack`). ``step=None``: the largest step that holds
     ``tolerance`` up to the roughness' top frequency (1000 Hz), reduced to divide ``window``.
     ``psd`` is the wavenumber roughness PSD of both domains (default: the parameter set's).
+    ``load`` (N): static wheel load of both domains (default: the parameter set's): the
+    FMU's ``static_load``, the wheel's weight and the equilibrium the frequency domain is
+    linearised at; outside the served range an error before anything is built.
     """
     speed = resolve_speed(params.speed, speed_kmh, speed_ms, speed, "compare_random")
+    load = served_load(params, pad, load)
     window, settle, rough, step = _random_run(
         params, speed, window, settle, seed, psd, step,
-        lambda r, h: check_step(params, pad, r, h, scheme, tolerance),
+        lambda r, h: check_step(params, pad, r, h, scheme, tolerance, load),
         log and (lambda h: log(f"--step {h:g} s chosen (--tolerance {tolerance:g} at 1000 Hz, "
                                f"{scheme} scheme)")))
     own = track is None
     if own:
-        track = TrackFMU(resolve_fmu(params, fmu_path, log), pad)
+        track = TrackFMU(resolve_fmu(params, fmu_path, log), pad,
+                         static_load=None if load == params.load else load)
     try:
         # fade in (well inside the discarded transient) so the run starts without an impact
         run = simulate(track, params, rough, settle + window, step, scheme, progress=progress,
-                       ramp=0.1 * settle, tolerance=tolerance)
+                       ramp=0.1 * settle, tolerance=tolerance, load=load)
     finally:
         if own:
             track.close()
@@ -141,12 +147,13 @@ def compare_random(params, pad="medium", speed=None, window=4.0, settle=0.5, ste
     n = int(round(window / step))
     td = {q: window_band_rms(getattr(run, _series(q))[k0:k0 + n], step, lower, upper)
           for q in QUANTITIES}
-    eq = equilibrium_of(params, pad)
+    eq = equilibrium_of(params, pad, load)
     fd = {law: band_spectra(params, pad, law, None, 31.5, 630.0, equilibrium=eq, speed_ms=speed,
                             psd=psd)
           for law in ("causal", "hysteretic")}
     meta = {"pad": pad, "speed": speed, "window": window, "settle": settle, "step": step,
-            "scheme": scheme, "seed": seed, "harmonics": int(rough.f.size), "wall_time": run.wall_time}
+            "scheme": scheme, "seed": seed, "harmonics": int(rough.f.size), "wall_time": run.wall_time,
+            "load": load}
     return Comparison(centre, td, {q: getattr(fd["causal"], q) for q in QUANTITIES},
                       {q: getattr(fd["hysteretic"], q) for q in QUANTITIES}, run, meta)
 

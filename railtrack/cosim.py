@@ -44,7 +44,8 @@ from .fmu import DEFAULT_OUT, FMU_NAME, build_fmu
 from .hertz import contact_stiffness
 
 __all__ = ["TrackFMU", "InProcessTrack", "ensure_fmu", "resolve_fmu", "Run", "simulate",
-           "check_step", "top_frequency", "wheel_step", "SCHEMES", "NATIVE_NAME"]
+           "check_step", "top_frequency", "wheel_step", "served_load", "SCHEMES",
+           "NATIVE_NAME"]
 
 SCHEMES = stepmap.SCHEMES
 NATIVE_NAME = "RailTrackNative.fmu"
@@ -64,6 +65,37 @@ def wheel_step(u, v, force, load, mass, h):
     """
     acc = (load - force) / mass
     return u + h * v + 0.5 * h * h * acc, v + h * acc
+
+
+def served_load(params, pad, load=None):
+    """The static wheel load of a run, N: ``load``, or the parameter set's when ``None``.
+
+    Checked against the loads the track model serves with ``pad`` (the load fits' range,
+    :mod:`railtrack.loadfits`) before anything is built: :class:`ParameterError` naming
+    ``--load`` and the range otherwise.
+    """
+    if load is None:
+        return float(params.load)
+    from .errors import number
+    from .loadfits import read_load_fits
+    F = number("--load", load, "N")
+    doc = read_load_fits(params, pad)
+    lo, hi = float(doc["load_min"]), float(doc["load_max"])
+    if not lo <= F <= hi:
+        raise ParameterError(f"--load {F:.6g} N is outside the loads served with pad {pad!r}: "
+                             f"allowed {lo:.6g} to {hi:.6g} N")
+    return F
+
+
+def _linear_track(params, pad, load):
+    """``(model, w0)``: the fitted track linearised at ``load`` (N): today's fixed-load fit
+    at the parameter set's load, else the blend of the load-grid fits there."""
+    if load == params.load:
+        doc = load_fit(params, pad)
+        return model_of(doc), doc["static_deflection"]
+    from .loadfits import LoadFits, read_load_fits
+    fits = LoadFits.from_document(read_load_fits(params, pad))
+    return fits.model(load), float(fits.static_deflection(load))
 
 
 # --- which FMU -------------------------------------------------------------------------------
@@ -113,6 +145,20 @@ def _same_fits(path, params):
     return True
 
 
+def _serves_load_range(path):
+    """Whether the FMU publishes a range of static loads (min < max: built since the
+    load-grid fits; an older build serves the parameter set's load only)."""
+    try:
+        with zipfile.ZipFile(path) as z:
+            md = z.read("modelDescription.xml").decode("utf-8", "replace")
+    except (OSError, KeyError, zipfile.BadZipFile):
+        return False
+    m = re.search(r'name="static_load".*?<Real([^>]*)>', md, re.S)
+    lo = m and re.search(r'min="([^"]+)"', m.group(1))
+    hi = m and re.search(r'max="([^"]+)"', m.group(1))
+    return bool(lo and hi and float(lo.group(1)) < float(hi.group(1)))
+
+
 def _fmi2_cosimulation(path):
     """The model description of ``path``; :class:`RailtrackError` unless it is an FMI 2.0
     co-simulation FMU (the harness drives those through fmpy's ``FMU2Slave``)."""
@@ -136,7 +182,7 @@ def ensure_fmu(params, path=None, progress=None):
     """
     if path is None:
         path = DEFAULT_OUT / FMU_NAME
-        if not _same_fits(path, params):
+        if not _same_fits(path, params) or not _serves_load_range(path):
             if progress:
                 progress(f"building {path}")
             build_fmu(path.parent, params.source)
@@ -204,10 +250,13 @@ class TrackFMU:
 
     ``step(t, h, F, F', F'', F''')`` steps with the Taylor cubic of the force (the three
     derivatives default to 0: a held force); ``checkpoint``/``rollback`` and
-    ``to_equilibrium`` use the FMU state (fmi2GetFMUstate/fmi2SetFMUstate).
+    ``to_equilibrium`` use the FMU state (fmi2GetFMUstate/fmi2SetFMUstate). ``static_load``
+    (N): set before initialisation (default: the FMU's start value, the parameter set's
+    load); an FMU that does not serve it is refused with its published range.
     """
 
-    def __init__(self, path, pad="medium", instance_name="track", start_time=0.0):
+    def __init__(self, path, pad="medium", instance_name="track", start_time=0.0,
+                 static_load=None):
         from fmpy import extract
         from fmpy.fmi2 import FMU2Slave
         md = _fmi2_cosimulation(path)
@@ -215,6 +264,16 @@ class TrackFMU:
         self._unzipped = extract(str(path), unzipdir=tempfile.mkdtemp(
             prefix="railtrack_fmu_", dir=_safe_temp_root()))
         vr = {v.name: v.valueReference for v in md.modelVariables}
+        if static_load is not None:
+            sl = next(v for v in md.modelVariables if v.name == "static_load")
+            lo = float(sl.min) if sl.min is not None else float(sl.start)
+            hi = float(sl.max) if sl.max is not None else float(sl.start)
+            if not lo <= static_load <= hi:
+                raise RailtrackError(
+                    f"the FMU {path} serves static_load {lo:.6g} to {hi:.6g} N, not "
+                    f"{static_load:.6g} N" + (" (multi-port FMUs serve the parameter set's "
+                                              "load only)" if "contact_force[1]" in vr else
+                                              "; rebuild it ('railtrack build-fmu')"))
         # several wheels: ports "contact_force[j]", ... (N = 1 FMUs keep the plain names)
         self.n_ports = N = 1 + sum(1 for j in range(2, len(vr) + 2)
                                    if f"contact_force[{j}]" in vr)
@@ -228,6 +287,8 @@ class TrackFMU:
             self._fmu.instantiate()
             self._fmu.setupExperiment(startTime=start_time)
             self._fmu.setString([vr["pad"]], [pad])
+            if static_load is not None:
+                self._fmu.setReal([vr["static_load"]], [float(static_load)])
             self._fmu.enterInitializationMode()
             self._fmu.exitInitializationMode()
         except Exception as exc:
@@ -336,15 +397,17 @@ class InProcessTrack:
     """The same fitted model stepped in-process with numpy (benchmark and tests).
 
     Exact for the Taylor cubic of the force (augmented matrix exponential per step size).
+    ``load`` (N, default the parameter set's): the static load it is linearised at (the
+    blend of the load-grid fits, as the FMU at that ``static_load``).
     """
 
     cubic = stateful = True
 
-    def __init__(self, params, pad="medium"):
-        doc = load_fit(params, pad)
+    def __init__(self, params, pad="medium", load=None):
+        load = served_load(params, pad, load)
         self.pad = pad
-        self.model = model_of(doc)
-        self.w0, self.static_load = doc["static_deflection"], doc["static_load"]
+        self.model, self.w0 = _linear_track(params, pad, load)
+        self.static_load = load
         self._x = np.zeros(self.model.order)
         self._saved = self._x
         self._pairs = {}
@@ -392,13 +455,17 @@ def top_frequency(roughness):
     return getattr(roughness, "top_frequency", None)
 
 
-def _analysis(params, pad):
-    ss = model_of(load_fit(params, pad))
-    return ss, params.wheel_mass, float(contact_stiffness(params.contact_constant, params.load))
+def _analysis(params, pad, load=None):
+    load = params.load if load is None else load
+    ss = _linear_track(params, pad, load)[0]
+    return ss, params.wheel_mass, float(contact_stiffness(params.contact_constant, load))
 
 
-def check_step(params, pad, roughness, step, scheme, tolerance=0.01):
+def check_step(params, pad, roughness, step, scheme, tolerance=0.01, load=None):
     """Refuse what the coupling cannot do before the run; choose the step when it is ``None``.
+
+    ``load`` (N): the static wheel load the track and the contact are linearised at
+    (default: the parameter set's).
 
     Returns ``(step, info)``: ``info`` holds ``spectral_radius``, ``top_frequency`` (Hz),
     ``predicted_error`` (linearised, at the top frequency) and ``step_chosen``.
@@ -408,7 +475,7 @@ def check_step(params, pad, roughness, step, scheme, tolerance=0.01):
     require(scheme in SCHEMES, f"--scheme must be one of {', '.join(SCHEMES)}, got {scheme!r}")
     tolerance = positive("--tolerance", tolerance)
     f_top = top_frequency(roughness)
-    model = _analysis(params, pad)
+    model = _analysis(params, pad, load)
     chosen = step is None
     if chosen:
         require(f_top is not None, "--step is needed for this roughness (no top frequency)")
@@ -543,7 +610,7 @@ class _Recorder:
             self.lost_since = False
 
 
-def run_grid(track, params, duration, h, output_interval=None):
+def run_grid(track, params, duration, h, output_interval=None, load=None):
     """Steps ``n`` of a run and the rows' stride ``every`` (``output_interval`` a whole
     number of steps); refuses a track linearised about another load than the wheel's."""
     n = int(round(duration / h))
@@ -555,7 +622,7 @@ def run_grid(track, params, duration, h, output_interval=None):
         every = int(round(oi / h))
         require(every >= 1 and abs(every * h - oi) <= 1e-9 * oi,
                 f"--output-interval ({oi} s) must be a whole number of steps ({h} s)")
-    Q = params.load
+    Q = params.load if load is None else load
     if abs(track.static_load - Q) > 1e-9 * Q:
         raise ParameterError(f"the track was linearised about {track.static_load} N but the "
                              f"wheel load is {Q} N")
@@ -563,7 +630,7 @@ def run_grid(track, params, duration, h, output_interval=None):
 
 
 def simulate(track, params, roughness, duration, step=None, scheme="hermite", progress=None,
-             ramp=0.0, output_interval=None, tolerance=0.01, guard=True):
+             ramp=0.0, output_interval=None, tolerance=0.01, guard=True, load=None):
     """Couple ``track`` to the wheel and Hertz contact.
 
     Parameters
@@ -589,15 +656,19 @@ def simulate(track, params, roughness, duration, step=None, scheme="hermite", pr
         Time between recorded rows, s, a whole number of steps (default: every step).
     guard : bool
         Refuse unstable steps and roughness above Nyquist (:func:`check_step`).
+    load : float, optional
+        Static wheel load, N (default: the parameter set's): the wheel's weight, the
+        static contact approach and the load ``track`` must be linearised at.
     """
     duration = positive("--duration", duration, "s")
     require(scheme in SCHEMES, f"--scheme must be one of {', '.join(SCHEMES)}, got {scheme!r}")
     if guard:
-        h, info = check_step(params, track.pad, roughness, step, scheme, tolerance)
+        h, info = check_step(params, track.pad, roughness, step, scheme, tolerance, load)
     else:
         h, info = positive("--step", step, "s"), {}
-    n, every = run_grid(track, params, duration, h, output_interval)
-    M, Q, C_c = params.wheel_mass, params.load, params.contact_constant
+    n, every = run_grid(track, params, duration, h, output_interval, load)
+    M, C_c = params.wheel_mass, params.contact_constant
+    Q = params.load if load is None else float(load)
     if scheme == "hermite":
         require(track.cubic and track.stateful,
                 f"the FMU {getattr(track, 'path', '')} has no contact_force_rate inputs or no "

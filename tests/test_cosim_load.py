@@ -1,0 +1,188 @@
+"""``simulate`` and ``compare`` at another static wheel load (``--load``): the FMU's
+static_load, the wheel's weight and equilibrium, the frequency domain at the same load."""
+import json
+import math
+
+import numpy as np
+import pytest
+
+from railtrack.cli import main
+from railtrack.cosim import InProcessTrack, TrackFMU, ensure_fmu, simulate
+from railtrack.excitation import Defect, harmonic_roughness
+from railtrack.fmu import build_fmu
+from railtrack.loadfits import read_load_fits
+
+LOAD = 50e3
+
+
+@pytest.fixture(scope="module")
+def fmu(tmp_path_factory, params):
+    return ensure_fmu(params, build_fmu(tmp_path_factory.mktemp("fmu")))
+
+
+def band_agreement(tmp_path, capsys, fmu_spec, load):
+    """``compare --load`` against ``spectrum --load --damping causal``: largest band
+    difference (dB) per quantity, and the compare document."""
+    assert main(["spectrum", "--pad", "medium", "--damping", "causal", "--speed", "160",
+                 "--load", repr(load), "--json"]) == 0
+    fd = json.loads(capsys.readouterr().out)
+    assert main(["compare", "--pad", "medium", "--speed", "160", "--window", "4.0",
+                 "--settle", "0.5", "--step", "1e-4", "--load", repr(load), "--fmu",
+                 str(fmu_spec), "--out", str(tmp_path / "cmp"), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    centre, got = np.array(fd["band_centre"]), np.array(doc["band_centre"])
+    assert np.all(np.isin(np.round(got, 6), np.round(centre, 6)))
+    worst = {}
+    for q in ("contact_force_rms", "wheel_velocity_rms", "rail_velocity_rms"):
+        ref = np.interp(got, centre, fd[q])
+        worst[q] = float(np.abs(20 * np.log10(np.array(doc["time_domain"][q]) / ref)).max())
+        # the comparison's own frequency domain is the spectrum at that load
+        own = np.array(doc["frequency_domain_causal"][q])
+        assert np.allclose(own, ref, rtol=1e-9, atol=0), (q, np.max(np.abs(own / ref - 1)))
+    return worst, doc
+
+
+def test_compare_at_50_kN_matches_the_spectrum_at_50_kN(tmp_path, capsys, fmu):
+    """The same tolerance as at 100 kN (tests/test_cosim.py: 0.42 dB); measured 0.09 dB."""
+    worst, doc = band_agreement(tmp_path, capsys, fmu, LOAD)
+    assert doc["load"] == LOAD
+    assert max(worst.values()) <= 0.42, f"largest band difference, dB: {worst}"
+
+
+def test_compare_and_spectrum_differ_between_loads(tmp_path, capsys, fmu):
+    """The load matters: the 50 kN run against the 100 kN spectrum is far outside the
+    tolerance (so the agreement above is not the 100 kN model's)."""
+    assert main(["spectrum", "--pad", "medium", "--damping", "causal", "--speed", "160",
+                 "--json"]) == 0
+    fd100 = json.loads(capsys.readouterr().out)
+    assert main(["spectrum", "--pad", "medium", "--damping", "causal", "--speed", "160",
+                 "--load", repr(LOAD), "--json"]) == 0
+    fd50 = json.loads(capsys.readouterr().out)
+    q = "contact_force_rms"
+    diff = np.abs(20 * np.log10(np.array(fd50[q]) / np.array(fd100[q]))).max()
+    assert diff > 2.0, diff
+
+
+@pytest.mark.xfail(strict=False, reason="native load support lands with branch issue-11c")
+def test_compare_at_50_kN_through_the_native_fmu(tmp_path, capsys, params):
+    """As above through whatever native FMU the builder produces."""
+    from railtrack.fmu import build_fmus
+    path = build_fmus(tmp_path / "native", params.source, kinds=("native",))["native"]
+    worst, _ = band_agreement(tmp_path, capsys, path, LOAD)
+    assert max(worst.values()) <= 0.42, f"largest band difference, dB: {worst}"
+
+
+def hertz_approach(params, load):
+    """Static contact approach (m) of the Hertz law F = C_c δ^(3/2), computed here."""
+    return (load / params.contact_constant) ** (2.0 / 3.0)
+
+
+def test_simulate_starts_in_equilibrium_at_the_load(tmp_path, capsys, params, fmu):
+    """Rows at t = 0: the force is the load, the rail at 'equilibrium --load' w0 (0.1 %),
+    the wheel centre the Hertz approach below it; the sidecar records the load."""
+    assert main(["equilibrium", "--pad", "soft", "--load", "30000", "--json"]) == 0
+    w0 = json.loads(capsys.readouterr().out)["w0"]
+    out = tmp_path / "s.csv"
+    assert main(["simulate", "--pad", "soft", "--roughness", "harmonic", "--frequency", "60",
+                 "--amplitude", "1e-7", "--duration", "0.02", "--step", "1e-4", "--load",
+                 "30000", "--fmu", str(fmu), "--out", str(out), "--json"]) == 0
+    capsys.readouterr()
+    data = np.genfromtxt(out, delimiter=",", names=True)
+    meta = json.loads(out.with_suffix(".json").read_text())
+    assert meta["load"] == 30e3 and meta["static_load"] == 30e3
+    assert data["contact_force"][0] == pytest.approx(30e3, rel=1e-12, abs=0)
+    assert abs(data["rail_displacement"][0] / w0 - 1) <= 2.5e-5
+    approach = data["wheel_displacement"][0] - data["rail_displacement"][0]
+    assert approach == pytest.approx(hertz_approach(params, 30e3), rel=1e-9, abs=0)
+    # the mean force over the run is the load (the wheel's weight), not 100 kN
+    assert abs(data["contact_force"].mean() / 30e3 - 1) < 0.01
+
+
+def test_fmu_and_in_process_track_agree_at_a_light_load_with_contact_loss(params, fmu):
+    """At 20 kN a 0.4 mm flat lifts the wheel: contact is lost and regained through the FMU
+    as today; the same run on the in-process blend agrees to 1e-9 of the peak force."""
+    load = 20e3
+    flat = Defect("flat", 4e-4, 0.06, params.speed, 0.01, 0.46)
+    runs = []
+    for track in (TrackFMU(fmu, "medium", static_load=load),
+                  InProcessTrack(params, "medium", load)):
+        try:
+            runs.append(simulate(track, params, flat, 0.06, 2e-5, load=load))
+        finally:
+            track.close()
+    a, b = runs
+    assert a.meta["contact_lost"] and a.contact_lost.any() and a.meta["static_load"] == load
+    assert a.contact_force.min() == 0.0 and np.all(np.isfinite(a.contact_force))
+    assert a.contact_force[-1] > 0  # regained
+    peak = np.abs(a.contact_force).max()
+    e = np.abs(a.contact_force - b.contact_force).max() / peak
+    assert e <= 1e-9, e
+
+
+def test_explicit_parameter_set_load_is_todays_run(params):
+    """``load`` = the parameter set's load gives the default run exactly."""
+    r = harmonic_roughness(1e-6, 120.0)
+    a = simulate(InProcessTrack(params, "stiff"), params, r, 0.02, 1e-4)
+    b = simulate(InProcessTrack(params, "stiff", params.load), params, r, 0.02, 1e-4,
+                 load=params.load)
+    assert np.array_equal(a.contact_force, b.contact_force)
+    assert np.array_equal(a.rail_displacement, b.rail_displacement)
+
+
+def test_a_track_at_another_load_than_the_wheels_is_refused(params):
+    track = InProcessTrack(params, "medium", LOAD)
+    with pytest.raises(Exception, match="linearised about 50000.0 N but the wheel load is "
+                                        "100000.0 N"):
+        simulate(track, params, harmonic_roughness(1e-6, 100.0), 0.01, 1e-4)
+
+
+@pytest.mark.parametrize("command", ["simulate", "compare"])
+@pytest.mark.parametrize("load", ["10000", "150000", "nan"])
+def test_load_outside_the_range_is_refused_before_anything_is_built(
+        tmp_path, capsys, monkeypatch, params, command, load):
+    import railtrack.cosim
+    import railtrack.fmu
+
+    def built(*a, **k):
+        raise AssertionError("an FMU was built before the refusal")
+    monkeypatch.setattr(railtrack.fmu, "build_fmu", built)
+    monkeypatch.setattr(railtrack.cosim, "build_fmu", built)
+    out = tmp_path / ("s.csv" if command == "simulate" else "cmpdir")
+    args = ([command, "--pad", "medium", "--load", load, "--out", str(out)]
+            + (["--roughness", "harmonic", "--frequency", "100", "--duration", "0.01"]
+               if command == "simulate" else []))
+    assert main(args) == 2
+    o, err = capsys.readouterr()
+    assert o == "" and err.startswith("railtrack: error: ") and len(err.splitlines()) == 1
+    hi = read_load_fits(params, "medium")["load_max"]
+    if load == "nan":
+        assert "--load must be finite" in err, err
+    else:
+        assert (f"--load {float(load):.6g} N is outside the loads served with pad 'medium': "
+                f"allowed 20000 to {hi:.6g} N") in err, err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("command", ["simulate", "compare"])
+def test_several_wheels_at_another_load_are_refused(tmp_path, capsys, command):
+    args = ([command, "--pad", "medium", "--load", "50000", "--wheels", "2", "--spacing",
+             "2.5", "--out", str(tmp_path / ("s.csv" if command == "simulate" else "c"))]
+            + (["--roughness", "harmonic", "--frequency", "100", "--duration", "0.01"]
+               if command == "simulate" else []))
+    assert main(args) == 2
+    o, err = capsys.readouterr()
+    assert o == "" and err.startswith("railtrack: error: ")
+    assert ("--load 50000 N with several wheels: the multi-port FMU serves the parameter "
+            "set's load only (100000 N)") in err, err
+
+
+def test_an_fmu_serving_one_load_only_is_refused_with_its_range(params, tmp_path):
+    """A multi-port FMU (min = max = the parameter set's load) asked for another load."""
+    from railtrack.errors import RailtrackError
+    from railtrack.fits import load_bogie_fit  # noqa: F401  (the stored bogie fit is needed)
+    path = build_fmu(tmp_path, params.source, positions=[0.0, -2.5])
+    with pytest.raises(RailtrackError, match=r"serves static_load 100000 to 100000 N, not "
+                                             r"50000 N \(multi-port FMUs serve the parameter "
+                                             r"set's load only\)"):
+        TrackFMU(path, "medium", static_load=LOAD)
+    assert math.isfinite(TrackFMU(path, "medium").static_load)

@@ -646,8 +646,8 @@ def cmd_study(args):
     from pathlib import Path
     from .plots import plot_study
     from .spectra import QUANTITIES
-    from .study import (MAX_SAMPLES, MAX_WORKERS, StudySettings, check_outputs, check_workers,
-                        results_digest, run_study, summarise)
+    from .study import (MAX_SAMPLES, MAX_WORKERS, StudySettings, check_load_range,
+                        check_outputs, check_workers, results_digest, run_study, summarise)
     integer("--samples", args.samples, 1, MAX_SAMPLES, "the table is read whole on resume")
     _seed(args)
     if args.workers is not None:
@@ -665,15 +665,18 @@ def cmd_study(args):
     psd, rdoc = _psd(args, p)
     # the default stays None so that tables made before the roughness options still resume
     rspec = None if rdoc["name"] == "parameter-set" else spec_of(psd)
-    for _, path in runs:  # every output checked before the first sample
+    settings_of = {w: StudySettings(args.seed, w, args.damping, speed_ms=speed, roughness=rspec,
+                                    load_range=args.load_range) for w, _ in runs}
+    for w, path in runs:  # every output (and the load range of every band) before any sample
         check_outputs(path)
+        check_load_range(p, settings_of[w])
     check_file(out.with_suffix(".summary.json"), "--out",
                lambda f: is_marked_json(f, "study-summary", lambda d: "results_digest" in d),
                "a study summary")
     check_file(out.with_suffix(".png"), "--out", is_railtrack_png, "a PNG")
     results = {}
     for width, path in runs:
-        settings = StudySettings(args.seed, width, args.damping, speed_ms=speed, roughness=rspec)
+        settings = settings_of[width]
         bar, close = _progress_bar(args, args.samples, f"study width {width:.0%}")
         try:
             run = run_study(
@@ -689,14 +692,18 @@ def cmd_study(args):
     rows, computed, reused, _, rejected = results[args.width]
     summary = summarise(rows)
     tradeoff = {w: summarise(r[0]) for w, r in results.items()} if args.tradeoff else None
+    lr = settings_of[args.width].load_range
+    load_text = (f"wheel load {p.load / 1e3:.0f} kN" if lr is None else
+                 f"wheel load {lr[0] / 1e3:.3g}-{lr[1] / 1e3:.3g} kN (uniform)")
     png = plot_study(summary, out.with_suffix(".png"), tradeoff, caption=(
         f"{args.samples} pads, band width {args.width:.0%}; {args.damping} damping; "
-        f"{speed * 3.6:.0f} km/h; wheel load {p.load / 1e3:.0f} kN; roughness {rdoc['name']}"))
+        f"{speed * 3.6:.0f} km/h; {load_text}; roughness {rdoc['name']}"))
     doc = {"samples": args.samples, "computed": computed, "reused": reused,
            "rejected": rejected,
            "results_digest": results_digest(rows, args.samples), "out": str(out),
            "plot": str(png), "width": args.width, "seed": args.seed, "damping": args.damping,
            "engine": "serial" if args.serial else (args.scheduler or f"LocalCluster({workers})"),
+           "load_range": None if lr is None else list(lr),
            "roughness_source": rdoc,
            "summary": {k: np.asarray(v).tolist() for k, v in summary.items()}}
     if tradeoff:
@@ -711,7 +718,7 @@ def cmd_study(args):
                   lambda t: t.write_text(json.dumps(marked("study-summary", doc), indent=1)))
     brief = {k: doc[k] for k in ("samples", "computed", "reused", "rejected", "results_digest",
                                  "out",
-                                 "plot", "width", "seed", "damping", "engine")}
+                                 "plot", "width", "seed", "damping", "engine", "load_range")}
     brief["roughness"] = rdoc["name"]
     emit(args, {**brief, "summary_file": str(out.with_suffix(".summary.json"))},
          "\n".join(f"{k}: {v}" for k, v in brief.items()))
@@ -899,6 +906,9 @@ def build_parser():
     c.add_argument("--width", type=float, default=1.0,
                    help="tolerance band as a fraction of its full width, in (0, 1]")
     c.add_argument("--speed", type=float, help="running speed, km/h (default parameter set)")
+    c.add_argument("--load-range", type=float, nargs=2, metavar=("LO", "HI"),
+                   help="also sample the static wheel load, uniform in [LO, HI] N (0 < LO <= "
+                   "HI, HI within every pad's applicability limit); column 'load'")
     _roughness_psd_options(c)
     c.add_argument("--tradeoff", action="store_true",
                    help="also run band widths 100, 75, 50, 25 %% and report the spread")

@@ -460,7 +460,8 @@ def plot_pad_ratios(p, path, damping=("causal", "hysteretic"), title_suffix=""):
 
 def plot_study(summary, path, tradeoff=None, caption=""):
     """Study results: the 5–95 % band of each band level about its median, the
-    sensitivities, and (``tradeoff``) the spread against the tolerance-band width.
+    sensitivities (to the wheel load too when it was sampled), and (``tradeoff``) the
+    spread against the tolerance-band width.
 
     The wheel velocity is drawn as markers: its pad-to-pad variation is close to that of
     the contact force (``H_u = −α_w H_Q`` with ``α_w`` independent of the pad; they differ
@@ -497,8 +498,16 @@ def plot_study(summary, path, tradeoff=None, caption=""):
                        mfc="none", ls="-", label=f"{short[q]}, rigid part")
                 a.plot(c, summary[f"{q}_sens_elastic_db"], color=kw["color"], ls=":", lw=1.4,
                        label=f"{short[q]}, elastic part")
+            if f"{q}_sens_load_db" in summary:
+                kw = QUANTITY_STYLE[q]
+                a.plot(c, summary[f"{q}_sens_load_db"], color=kw["color"], ls="--", lw=1.4,
+                       label=f"{short[q]}, wheel load")
         a.axhline(0, color="k", lw=0.6)
-        a.set(ylabel="dB per +10 % stiffness", title="b) sensitivity to the pad stiffness")
+        if "contact_force_rms_sens_load_db" in summary:
+            a.set(ylabel="dB per +10 %", title="b) sensitivity to the pad stiffness and the "
+                  "wheel load")
+        else:
+            a.set(ylabel="dB per +10 % stiffness", title="b) sensitivity to the pad stiffness")
         if a.get_lines()[:-1]:
             a.legend(loc="lower left", ncols=2, handlelength=1.8, columnspacing=1.0)
         if tradeoff:

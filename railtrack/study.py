@@ -18,6 +18,16 @@ as samples finish (flushed, so an interruption keeps every finished row), each w
 checksum of its values and the settings; a rerun with the same output reuses only the rows
 it can check (:func:`load_results`), rewrites the table without the others and computes
 what is missing. The settings live beside the table in ``OUT.meta.json``.
+
+Wheel load (``load_range=(LO, HI)``, ``study --load-range LO HI``): the static wheel load
+is one more sampled variable, ``F = LO + (HI - LO) U₃`` with ``U₃`` the third uniform of
+the same generator (so ``t_lo``, ``t_hi`` are the ones drawn without a load range), in a
+column ``load`` (N) after ``t_hi``; each sample is linearised at the equilibrium under its
+own load (track and Hertz contact). Every sampled pad must stay within its applicability
+limit at ``HI``: a screen of the band (:func:`check_load_range`) refuses an ``HI`` beyond
+it before any work, and each sample checks its own pad at ``HI`` (a pad between the
+screen's points that fails stops the study with the sample named; the rows finished stay).
+Without a load range the table, its checksums and :func:`results_digest` are unchanged.
 """
 import dataclasses
 import hashlib
@@ -28,7 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from .characteristics import MixedPad
-from .equilibrium import equilibrium_of
+from .equilibrium import equilibrium_of, solve_equilibrium
 from .errors import ParameterError, RailtrackError, integer, require
 from .outputs import MARKER, check_file, is_marked_json, marked, write_atomic, write_json
 from .roughness import psd_from_spec
@@ -37,8 +47,8 @@ from .spectra import (QUANTITIES, band_levels, band_spectra, level_name, nominal
 from .units import resolve_speed
 
 __all__ = ["QUANTITIES", "MAX_SAMPLES", "MAX_WORKERS", "columns", "draw", "evaluate",
-           "StudySettings", "StudyRun", "check_outputs", "check_workers", "run_study",
-           "load_results", "results_digest", "summarise"]
+           "StudySettings", "StudyRun", "check_outputs", "check_workers", "check_load_range",
+           "run_study", "load_results", "results_digest", "summarise"]
 
 FEATURES = ("t_lo", "t_hi", "k_elastic", "k_rigid", "w0", "l1", "l2")
 BANDS = third_octave_bands(10.0, 1000.0)[0]
@@ -62,12 +72,25 @@ class StudySettings:
     roughness: dict = None
     """Roughness PSD table (``{model = ..., ...}``, :func:`psd_from_spec`); None: the
     parameter set's."""
+    load_range: tuple = None
+    """``(LO, HI)``: static wheel load drawn uniformly in [LO, HI], N, ``0 < LO <= HI``
+    (``LO = HI``: one fixed load); None: the parameter set's load, not sampled."""
     speed_kmh: InitVar[float] = None
     speed: InitVar[float] = None
 
     def __post_init__(self, speed_kmh, speed):
         require(np.isfinite(self.width) and 0 < self.width <= 1,
                 f"--width must be in (0, 1], got {self.width!r}")
+        if self.load_range is not None:
+            try:
+                lo, hi = (float(x) for x in self.load_range)
+            except (TypeError, ValueError):
+                raise ParameterError("--load-range takes two loads LO HI in N, got "
+                                     f"{self.load_range!r}") from None
+            require(np.isfinite(lo) and np.isfinite(hi) and 0 < lo <= hi,
+                    f"--load-range LO HI must be finite loads with 0 < LO <= HI (N), got "
+                    f"{lo!r} {hi!r}")
+            object.__setattr__(self, "load_range", (lo, hi))
         object.__setattr__(self, "speed_ms", resolve_speed(None, speed_kmh, self.speed_ms,
                                                            speed, "StudySettings"))
 
@@ -77,32 +100,93 @@ class StudySettings:
              "speed": self.speed_ms, "parameter_digest": self.parameter_digest}
         if self.roughness is not None:  # absent for the default: older tables still resume
             d["roughness"] = self.roughness
+        if self.load_range is not None:  # likewise
+            d["load_range"] = list(self.load_range)
         return d
 
 
 def draw(settings, i):
-    """Band positions ``(t_lo, t_hi)`` of sample ``i``."""
+    """Sampled variables of sample ``i``: band positions ``(t_lo, t_hi)``, and with a
+    load range the static wheel load (N) as a third element."""
     u = np.random.default_rng([settings.seed, i]).uniform(size=2)
-    return tuple(float(0.5 + settings.width * (x - 0.5)) for x in u)
+    t = tuple(float(0.5 + settings.width * (x - 0.5)) for x in u)
+    if settings.load_range is None:
+        return t
+    lo, hi = settings.load_range
+    u3 = np.random.default_rng([settings.seed, i]).uniform(size=3)[2]  # same stream, 3rd draw
+    return (*t, float(lo + (hi - lo) * u3))
 
 
-def columns():
-    """Column names of the results table."""
-    return (["sample", *FEATURES] + [f"{q}_{c:.1f}" for q in QUANTITIES for c in BANDS]
+def columns(load=False):
+    """Column names of the results table (``load=True``: with the sampled ``load``, N)."""
+    features = (*FEATURES[:2], "load", *FEATURES[2:]) if load else FEATURES
+    return (["sample", *features] + [f"{q}_{c:.1f}" for q in QUANTITIES for c in BANDS]
             + [f"{level_name(q)}_{c:g}" for q in QUANTITIES for c in NOMINAL])
+
+
+def _band_pad(params, t_lo, t_hi, name):
+    return MixedPad(params.soft, params.stiff, t_lo, name=name, t_high=t_hi)
+
+
+def _limit_message(params, pad, hi, where):
+    from .loadfits import load_limit
+    return (f"--load-range HI = {hi:.6g} N is beyond the applicability limit of {where} "
+            f"({load_limit(params, pad):.6g} N, where its rail displacement reaches "
+            f"{params.variant(pad).w_limit * 1e3:.4g} mm)")
+
+
+_SCREENED = {}
+
+
+def check_load_range(params, settings):
+    """Refuse, before any work, an ``HI`` beyond the applicability limit of the band's pads.
+
+    Screened: the 3 × 3 pads ``t_lo, t_hi`` in {1/2 − width/2, 1/2, 1/2 + width/2} (over
+    the full band the limit varies between 141.8 and 150 kN for the default set, lowest
+    near ``t_lo = 1/2, t_hi = 0``). A drawn pad between them that fails is caught by its
+    sample (:func:`evaluate`). Raises :class:`ParameterError` naming the allowed range.
+    """
+    if settings.load_range is None:
+        return
+    hi, w = settings.load_range[1], settings.width
+    key = (params.digest, params.source, w, hi)
+    if key in _SCREENED:
+        return
+    ts = (0.5 - w / 2, 0.5, 0.5 + w / 2)
+    pads = [_band_pad(params, a, b, f"band position t_lo {a:g}, t_hi {b:g}")
+            for a in ts for b in ts]
+    for pad in pads:
+        v = params.variant(pad)
+        if solve_equilibrium(v.law, params.EI, hi).w0 > v.w_limit:
+            from .loadfits import load_limit
+            worst = min(pads, key=lambda p: load_limit(params, p))
+            raise ParameterError(
+                _limit_message(params, worst, hi, f"the pad at {worst.name}") +
+                f"; allowed with --width {w:g}: 0 < LO <= HI <= "
+                f"{load_limit(params, worst):.6g} N")
+    _SCREENED[key] = True
 
 
 def evaluate(params, settings, i):
     """One sample's row (list of floats, in :func:`columns` order)."""
-    t_lo, t_hi = draw(settings, i)
+    t_lo, t_hi, *load = draw(settings, i)
+    load = load[0] if load else None
     pad = MixedPad(params.soft, params.stiff, t_lo, name=f"sample {i}", t_high=t_hi)
     variant = params.variant(pad)
-    eq = equilibrium_of(params, pad)
+    if load is not None:  # every drawn pad valid up to HI (w0 grows with the load)
+        hi = settings.load_range[1]
+        if solve_equilibrium(variant.law, params.EI, hi).w0 > variant.w_limit:
+            raise ParameterError(
+                _limit_message(params, pad, hi, f"sample {i}'s pad (t_lo {t_lo:.6g}, "
+                               f"t_hi {t_hi:.6g})") + "; allowed: HI at most the lightest "
+                "drawn pad's limit (finished rows are kept; use another --out)")
+    eq = equilibrium_of(params, pad, load)
     psd = None if settings.roughness is None else psd_from_spec(settings.roughness)
     s = band_spectra(params, pad, settings.damping, None, 10.0, 1000.0, equilibrium=eq,
                      speed_ms=settings.speed_ms, psd=psd)
     fit = variant.pad_fit.law
-    row = [float(i), t_lo, t_hi, fit.k_elastic, fit.k_rigid, eq.w0, eq.l1, eq.l2]
+    row = [float(i), t_lo, t_hi, *([] if load is None else [load]), fit.k_elastic,
+           fit.k_rigid, eq.w0, eq.l1, eq.l2]
     for q in QUANTITIES:
         row += [float(v) for v in getattr(s, q)]
     levels = s.levels()
@@ -123,8 +207,12 @@ def _meta_path(out):
     return Path(out).with_suffix(".meta.json")
 
 
-def _header():
-    return ",".join(columns() + ["check"])
+def _header(load=False):
+    return ",".join(columns(load) + ["check"])
+
+
+def _has_load(settings):
+    return settings is not None and settings.load_range is not None
 
 
 def _check(settings, values):
@@ -137,14 +225,14 @@ def _line(settings, row):
     return ",".join(repr(v) for v in row) + "," + _check(settings, row) + "\n"
 
 
-def _valid(parts, settings):
+def _valid(parts, settings, load=False):
     """The row of one table line, or None if it cannot be trusted.
 
     Trusted: complete (every column and the checksum), parseable, finite, a whole
     non-negative sample index whose band positions are the ones this seed and width
     draw, and a checksum that matches the values and the settings.
     """
-    if len(parts) != len(columns()) + 1:
+    if len(parts) != len(columns(load)) + 1:
         return None
     try:
         row = [float(x) for x in parts[:-1]]
@@ -152,7 +240,7 @@ def _valid(parts, settings):
         return None
     if not all(np.isfinite(row)) or row[0] < 0 or row[0] != int(row[0]):
         return None
-    if settings is not None and (tuple(row[1:3]) != draw(settings, int(row[0]))
+    if settings is not None and (tuple(row[1:4 if load else 3]) != draw(settings, int(row[0]))
                                  or parts[-1] != _check(settings, row)):
         return None
     return row
@@ -165,7 +253,11 @@ def _read(out, settings=None):
         return rows, rejected, clean
     text = out.read_text(errors="replace")
     lines = text.split("\n")
-    if lines[0] != _header():
+    load = lines[0] == _header(True) if settings is None else _has_load(settings)
+    if lines[0] == _header(not load):  # a table with(out) the load column
+        raise ParameterError(f"{out} was made with other settings (load_range); use another "
+                             "--out or the same settings")
+    if lines[0] != _header(load):
         why = ("an earlier one, without row checksums" if lines[0] == ",".join(columns())
                else "header differs")
         raise ParameterError(f"{out} is not a study table of this version ({why}); "
@@ -174,7 +266,7 @@ def _read(out, settings=None):
     for line in lines[1:]:
         if not line:
             continue
-        row = _valid(line.split(","), settings)
+        row = _valid(line.split(","), settings, load)
         if row is None or int(row[0]) in rows:
             rejected += 1
             clean = False
@@ -207,7 +299,7 @@ def check_outputs(out):
 
     def is_table(p):
         with open(p, errors="replace") as fh:
-            return fh.readline().rstrip("\n") in (_header(), ",".join(columns()))
+            return fh.readline().rstrip("\n") in (_header(), _header(True), ",".join(columns()))
 
     check_file(out, "--out", is_table, "a study table")
     check_file(_meta_path(out), "--out", lambda p: is_marked_json(
@@ -222,7 +314,8 @@ def _check_meta(out, settings, has_rows):
         old = json.loads(meta.read_text())
         old.pop(MARKER, None)
         if old != settings.to_dict():
-            diff = sorted(k for k in old if old.get(k) != settings.to_dict().get(k))
+            new = settings.to_dict()
+            diff = sorted(k for k in {*old, *new} if old.get(k) != new.get(k))
             raise ParameterError(f"{out} was made with other settings ({', '.join(diff)}); "
                                  "use another --out or the same settings")
     elif has_rows:
@@ -283,6 +376,7 @@ def run_study(params, n_samples, out, settings, workers=None, scheduler=None,
     settings = dataclasses.replace(settings, parameter_digest=params.digest)
     if settings.damping == "causal":
         params.check_causal()
+    check_load_range(params, settings)
     rows, rejected, clean = _read(out, settings)
     _check_meta(out, settings, has_rows=bool(rows) or rejected > 0)
     todo = [i for i in range(n_samples) if i not in rows]
@@ -290,7 +384,7 @@ def run_study(params, n_samples, out, settings, workers=None, scheduler=None,
     if not out.exists() or not clean:
         # rewrite without what could not be trusted (a cut or garbled line)
         kept = "".join(_line(settings, rows[i]) for i in rows)
-        write_atomic(out, lambda t: t.write_text(_header() + "\n" + kept))
+        write_atomic(out, lambda t: t.write_text(_header(_has_load(settings)) + "\n" + kept))
     done = 0
 
     def record(row, fh):
@@ -333,14 +427,26 @@ def summarise(rows):
     * sensitivity per band: least-squares slopes of the band level (dB) on
       ``ln k_elastic`` and ``ln k_rigid`` of the pad fit, scaled to dB per +10 % of
       that stiffness (the other held);
-    * spread: 95th − 5th percentile of the band level, dB.
+    * spread: 95th − 5th percentile of the band level, dB;
+    * with a sampled load that varies (rows with the ``load`` column): ``ln F`` joins the
+      same least-squares fit, ``{q}_sens_load_db`` its slope in dB per +10 % load (pads
+      held), ``{q}_load_span_db`` the fitted change from the lightest to the heaviest
+      sampled load (slope × ln(F_max/F_min)), and ``load_min``, ``load_max`` (N). One
+      fit for pads and load: the three slopes are read side by side in the same unit, and
+      the load, drawn independently of the pads, does not bias the pads' slopes.
     """
     data = np.array([rows[i] for i in sorted(rows)])
-    cols = columns()
+    has_load = data.shape[1] == len(columns(True))
+    cols = columns(has_load)
     nb = len(BANDS)
     X = np.column_stack([np.ones(len(data)), np.log(data[:, cols.index("k_elastic")]),
                          np.log(data[:, cols.index("k_rigid")])])
     out = {"band_centre": BANDS, "band_nominal": NOMINAL}
+    if has_load:
+        F = data[:, cols.index("load")]
+        out["load_min"], out["load_max"] = float(F.min()), float(F.max())
+        if F.max() > F.min():  # a fixed load (LO = HI) has no slope to fit
+            X = np.column_stack([X, np.log(F)])
     for q in QUANTITIES:
         j = cols.index(f"{q}_{BANDS[0]:.1f}")
         v = data[:, j:j + nb]
@@ -350,11 +456,14 @@ def summarise(rows):
         out[f"{lq}_p5"], out[f"{lq}_p50"], out[f"{lq}_p95"] = np.percentile(level, [5, 50, 95],
                                                                           axis=0)
         out[f"{q}_spread_db"] = np.percentile(level, 95, axis=0) - np.percentile(level, 5, axis=0)
-        if len(data) >= 4:
+        if len(data) >= X.shape[1] + 1:
             coef = np.linalg.lstsq(X, level, rcond=None)[0]
             per_10 = np.log(1.1)
             out[f"{q}_sens_elastic_db"] = coef[1] * per_10
             out[f"{q}_sens_rigid_db"] = coef[2] * per_10
+            if X.shape[1] == 4:
+                out[f"{q}_sens_load_db"] = coef[3] * per_10
+                out[f"{q}_load_span_db"] = coef[3] * np.log(F.max() / F.min())
     return out
 
 

@@ -8,7 +8,7 @@ import pytest
 
 from railtrack.cli import main
 from railtrack.errors import ParameterError
-from railtrack.spectra import band_spectra
+from railtrack.spectra import band_spectra, level_name
 from railtrack.study import (BANDS, QUANTITIES, StudySettings, columns, draw, evaluate,
                              load_results, results_digest, run_study, summarise)
 import reference as R
@@ -192,3 +192,242 @@ def test_study_cli_json(tmp_path, capsys):
                  "--json"]) == 0
     again = json.loads(capsys.readouterr().out)
     assert again["reused"] == 6 and again["results_digest"] == doc["results_digest"]
+
+
+# --- the wheel load as a sampled variable (study --load-range LO HI) --------------------
+
+LOADS = (40e3, 140e3)
+
+
+def _level_columns(row, cols, q):
+    lq = q.removesuffix("_rms") + "_level"
+    return np.array([v for c, v in zip(cols, row) if c.startswith(lq + "_")])
+
+
+def test_load_draw_is_a_third_uniform_of_the_same_stream():
+    """F = LO + (HI − LO) U₃, U₃ the third uniform of default_rng([seed, i]); t_lo, t_hi
+    are those drawn without a load range; over 4000 samples F is uniform on [LO, HI]
+    (Kolmogorov–Smirnov) and uncorrelated with either band position."""
+    from scipy.stats import kstest, pearsonr
+    s0, s = StudySettings(seed=7, width=0.5), StudySettings(seed=7, width=0.5, load_range=LOADS)
+    for i in (0, 12, 999):
+        u = np.random.default_rng([7, i]).uniform(size=3)
+        assert draw(s, i) == (*draw(s0, i), LOADS[0] + (LOADS[1] - LOADS[0]) * u[2]), i
+    d = np.array([draw(StudySettings(seed=3, width=0.8, load_range=LOADS), i)
+                  for i in range(4000)])
+    ks = kstest((d[:, 2] - LOADS[0]) / (LOADS[1] - LOADS[0]), "uniform")
+    assert ks.pvalue > 0.01, ks
+    for k in (0, 1):
+        r = pearsonr(d[:, k], d[:, 2])
+        assert r.pvalue > 0.01, f"load correlated with band end {k}: r = {r.statistic:.3f}"
+    assert columns(True)[:4] == ["sample", "t_lo", "t_hi", "load"]
+    assert columns(True)[4:] == columns()[3:]
+
+
+@pytest.mark.parametrize("seed,i", [(2, 0), (2, 5)])
+def test_sample_row_equals_spectrum_at_its_load(params, seed, i):
+    """A row recomputed as `railtrack spectrum --load F` and `equilibrium --load F` would
+    for that pad: band rms, levels, w0 and zone lengths at the row's own load."""
+    from railtrack.characteristics import MixedPad
+    from railtrack.equilibrium import equilibrium_of
+    s = StudySettings(seed=seed, width=1.0, load_range=LOADS)
+    row = dict(zip(columns(True), evaluate(params, s, i)))
+    u = np.random.default_rng([seed, i]).uniform(size=3)
+    F = LOADS[0] + (LOADS[1] - LOADS[0]) * u[2]
+    assert (row["t_lo"], row["t_hi"], row["load"]) == (u[0], u[1], F)
+    pad = MixedPad(params.soft, params.stiff, u[0], name="ref", t_high=u[1])
+    ref = band_spectra(params, pad, load=F)
+    eq = equilibrium_of(params, pad, F)
+    worst = max(R.max_rel(np.array([row[f"{q}_{c:.1f}"] for c in BANDS]), getattr(ref, q))
+                for q in QUANTITIES)
+    # measured 0: the same functions at the same load (the plumbing of the load is checked)
+    assert worst <= 1e-14, f"band rms differ from spectrum --load by {worst:.2e}"
+    for k in ("w0", "l1", "l2"):  # measured equal
+        assert row[k] == pytest.approx(getattr(eq, k), rel=1e-14, abs=0), k
+    # and the load matters: today's row for the same pad (at 100 kN) differs
+    today = dict(zip(columns(), evaluate(params, StudySettings(seed=seed, width=1.0), i)))
+    assert abs(row["w0"] / today["w0"] - 1) > 0.05, (row["w0"], today["w0"])
+
+
+def test_light_load_row_is_the_linear_track_closed_form(params):
+    """Below the first transition the foundation is linear: w0 = F / (8 EI β³) with
+    β⁴ = k1 / (4 EI), k1 of the medium pad's trilinear law fitted in the test; no zones."""
+    from railtrack import study
+    law = R.trilinear(P, "medium")
+    beta = (law["k1"] / (4 * T.EI)) ** 0.25
+    F = 25e3
+    assert F / (8 * T.EI * beta ** 3) < law["w12"]  # the linear regime, checked
+    orig = study.draw
+    study.draw = lambda settings, i: (0.5, 0.5, F)
+    try:
+        row = dict(zip(columns(True), evaluate(params, StudySettings(load_range=(20e3, 30e3)), 0)))
+    finally:
+        study.draw = orig
+    err = abs(row["w0"] / (F / (8 * T.EI * beta ** 3)) - 1)  # measured 1.7e-9 (the fits)
+    assert err <= 8e-9, f"light-load w0 off the closed form by {err:.2e}"
+    assert (row["l1"], row["l2"]) == (0.0, 0.0)
+
+
+def test_fixed_load_range_at_the_sets_load_is_todays_study(params, tmp_path):
+    """LO = HI = the set's load: every row is today's row with the load column added (exact),
+    the summary's pad statistics are today's and no load slope is reported."""
+    n = 6
+    s0 = StudySettings(seed=4, width=0.7)
+    sF = StudySettings(seed=4, width=0.7, load_range=(params.load, params.load))
+    today = run_study(params, n, tmp_path / "a.csv", s0, serial=True)[0]
+    fixed = run_study(params, n, tmp_path / "b.csv", sF, serial=True)[0]
+    for i in range(n):
+        assert fixed[i][3] == params.load
+        assert fixed[i][:3] + fixed[i][4:] == today[i], i
+    a, b = summarise(today), summarise(fixed)
+    assert set(b) == set(a) | {"load_min", "load_max"}
+    for k in a:
+        assert np.array_equal(a[k], b[k]), k
+
+
+def _synthetic_load_rows(n=23, seed=6):
+    """Band levels c + a ln k_e + b ln k_r + g ln F (dB) with known a, b, g."""
+    rng = np.random.default_rng(seed)
+    ke = 3e7 * np.exp(rng.uniform(-0.4, 0.4, n))
+    kr = 2.5e8 * np.exp(rng.uniform(-0.1, 0.1, n))
+    F = rng.uniform(*LOADS, n)
+    nb = len(BANDS)
+    rows, truth = {}, {}
+    levels = {}
+    for k, q in enumerate(QUANTITIES):
+        a, b = np.linspace(-1.0, 2.0, nb) + k, np.linspace(3.0, -4.0, nb) - k
+        g = np.linspace(-2.0, 5.0, nb) * (k + 1)
+        levels[q] = (np.linspace(100.0, 60.0, nb) + np.outer(np.log(ke), a)
+                     + np.outer(np.log(kr), b) + np.outer(np.log(F), g))
+        truth[q] = g
+    for i in range(n):
+        row = [float(i), 0.5, 0.5, F[i], ke[i], kr[i], 1.3e-3, 0.9, 0.02]
+        for q in QUANTITIES:
+            row += list(10 ** (levels[q][i] / 20))
+        for q in QUANTITIES:
+            row += list(levels[q][i] - 20 * np.log10(ISO_1683[q]))
+        rows[i] = row
+    return rows, F, truth
+
+
+def test_summary_load_slope_on_rows_with_known_answers():
+    """Rows built with a known dB per ln F slope g: sens_load_db = g ln 1.1, load_span_db =
+    g ln(F_max / F_min), the sampled extremes reported."""
+    rows, F, truth = _synthetic_load_rows()
+    assert len(rows[0]) == len(columns(True))
+    sm = summarise(rows)
+    assert (sm["load_min"], sm["load_max"]) == (F.min(), F.max())
+    for q in QUANTITIES:
+        e = np.max(np.abs(sm[f"{q}_sens_load_db"] - truth[q] * np.log(1.1)))  # measured 7.4e-15
+        assert e <= 3.7e-14, f"{q} load slope off by {e:.2e} dB/10 %"
+        e = np.max(np.abs(sm[f"{q}_load_span_db"] - truth[q] * np.log(F.max() / F.min())))
+        assert e <= 4.8e-13, f"{q} load span off by {e:.2e} dB"  # measured 9.6e-14
+
+
+def test_summary_load_slope_is_the_derivative_of_the_fixed_load_spectrum(params, tmp_path):
+    """Narrow band (width 2 %) and narrow load range (100 kN ± 2 %): the fitted dB per +10 %
+    load tends to ln 1.1 · dL/dln F of the medium pad, here by central differences of two
+    fixed-load spectra (`spectrum --load`)."""
+    Q, h = params.load, 0.02
+    s = StudySettings(seed=9, width=0.02, load_range=(Q * (1 - h), Q * (1 + h)))
+    sm = summarise(run_study(params, 10, tmp_path / "n.csv", s, serial=True)[0])
+    up, dn = (band_spectra(params, "medium", load=Q * (1 + x)).levels() for x in (h, -h))
+    worst = 0.0
+    for q in QUANTITIES:
+        lq = level_name(q)
+        ref = (up[lq] - dn[lq]) / np.log((1 + h) / (1 - h)) * np.log(1.1)
+        err = np.max(np.abs(sm[f"{q}_sens_load_db"] - ref)) / np.max(np.abs(ref))
+        worst = max(worst, err)
+    # measured 2.0e-3 (0.19 dB/10 % the largest slope): curvature in ln F, the pads' spread
+    assert worst <= 0.01, f"load slope off the derivative by {worst:.2e} of its largest value"
+
+
+def test_load_range_resume_dask_and_mismatch(params, tmp_path):
+    """With a load range: Dask equals serial, a cut table resumes to the same digest, and a
+    resume with another load range, or none, is refused with nothing overwritten."""
+    s = StudySettings(seed=3, width=0.8, load_range=LOADS)
+    path = tmp_path / "s.csv"
+    serial = run_study(params, 6, path, s, serial=True)[0]
+    dask = run_study(params, 6, tmp_path / "d.csv", s, workers=2)[0]
+    assert results_digest(serial, 6) == results_digest(dask, 6)
+    lines = path.read_text().splitlines(keepends=True)
+    path.write_text("".join(lines[:4]) + lines[4][:50])
+    resumed, computed, reused = run_study(params, 6, path, s, serial=True)
+    assert (computed, reused) == (3, 3)
+    assert results_digest(resumed, 6) == results_digest(serial, 6)
+    before = path.read_text()
+    for other in (StudySettings(seed=3, width=0.8, load_range=(40e3, 130e3)),
+                  StudySettings(seed=3, width=0.8)):
+        with pytest.raises(ParameterError, match=r"made with other settings \(load_range\)"):
+            run_study(params, 6, path, other, serial=True)
+        assert path.read_text() == before
+    today = tmp_path / "t.csv"
+    run_study(params, 1, today, StudySettings(seed=3, width=0.8), serial=True)
+    with pytest.raises(ParameterError, match=r"made with other settings \(load_range\)"):
+        run_study(params, 1, today, s, serial=True)
+
+
+def test_sample_beyond_the_limit_at_hi_is_refused_with_its_reason(params):
+    """A drawn pad whose rail displacement at HI passes its applicability limit: the sample
+    fails naming --load-range HI, the sample and the pad's limit; at the reported limit the
+    pad is within, 100 N above it beyond."""
+    import re
+    from railtrack.characteristics import MixedPad
+    from railtrack.equilibrium import solve_equilibrium
+    s = StudySettings(seed=1, width=1.0, load_range=(50e3, 160e3))
+    with pytest.raises(ParameterError, match=r"--load-range HI = 160000 N is beyond the "
+                       r"applicability limit of sample 3's pad") as exc:
+        evaluate(params, s, 3)
+    limit = float(re.search(r"\((\d+) N, where", str(exc.value)).group(1))
+    t_lo, t_hi, _ = draw(s, 3)
+    v = params.variant(MixedPad(params.soft, params.stiff, t_lo, name="ref", t_high=t_hi))
+    w = [solve_equilibrium(v.law, params.EI, F).w0 for F in (limit, limit + 100)]
+    assert w[0] <= v.w_limit < w[1], (limit, w, v.w_limit)
+
+
+@pytest.mark.parametrize("argv,needle", [
+    (["--load-range", "40e3", "30e3"], "--load-range LO HI must be finite loads with 0 < LO "
+     "<= HI (N), got 40000.0 30000.0"),
+    (["--load-range", "0", "30e3"], "--load-range LO HI must be finite loads with 0 < LO <= HI "
+     "(N), got 0.0 30000.0"),
+    (["--load-range", "1e3", "inf"], "must be finite loads with 0 < LO <= HI (N), got 1000.0 inf"),
+    (["--load-range", "40e3", "150e3"], "--load-range HI = 150000 N is beyond the "
+     "applicability limit of the pad at band position t_lo 0.5, t_hi 0 (141500 N"),
+    (["--load-range", "40e3", "150e3", "--width", "0.5"], "allowed with --width 0.5: "
+     "0 < LO <= HI <= 1421"),
+    (["--load-range", "40e3"], "argument --load-range: expected 2 arguments"),
+])
+def test_study_cli_load_range_errors(tmp_path, capsys, monkeypatch, argv, needle):
+    """Refused before any sample (evaluate made to fail), exit 2, one line, nothing written."""
+    import railtrack.study
+
+    def ran(*a, **k):
+        raise AssertionError("a sample started before the refusal")
+    monkeypatch.setattr(railtrack.study, "evaluate", ran)
+    try:
+        code = main(["study", "--samples", "2", "--serial", "--out", str(tmp_path / "x.csv"),
+                     *argv])
+    except SystemExit as exc:  # argparse's own refusals (a missing value)
+        code = exc.code
+    out, err = capsys.readouterr()
+    assert code == 2, (code, err)
+    assert err.startswith("railtrack: error: ") and needle in err, err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err and out == ""
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_study_cli_load_range_json(tmp_path, capsys):
+    out = tmp_path / "study.csv"
+    argv = ["study", "--samples", "5", "--serial", "--seed", "4", "--load-range", "40e3",
+            "140e3", "--out", str(out), "--json"]
+    assert main(argv) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["load_range"] == [40e3, 140e3] and doc["computed"] == 5
+    rows = load_results(out)
+    assert all(40e3 <= r[3] <= 140e3 for r in rows.values())
+    assert doc["results_digest"] == results_digest(rows, 5)
+    summary = json.loads(out.with_suffix(".summary.json").read_text())["summary"]
+    assert len(summary["contact_force_rms_sens_load_db"]) == len(BANDS)
+    assert main(argv) == 0
+    again = json.loads(capsys.readouterr().out)
+    assert again["reused"] == 5 and again["results_digest"] == doc["results_digest"]

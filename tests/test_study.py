@@ -18,12 +18,16 @@ T = R.Track(P)
 ISO_1683 = {"contact_force_rms": 1e-6, "wheel_velocity_rms": 1e-9, "rail_velocity_rms": 1e-9}
 
 
-def _synthetic_rows(n=21, seed=5):
+def _synthetic_rows(n=21, seed=5, loads=None):
     """Rows whose band levels are exactly c + a ln k_e + b ln k_r (dB), per band and quantity,
-    with known a, b: the sensitivities are a ln 1.1 and b ln 1.1 dB per +10 %."""
+    with known a, b: the sensitivities are a ln 1.1 and b ln 1.1 dB per +10 %.
+
+    ``loads=(LO, HI)``: rows with a load column F uniform in [LO, HI] and levels with
+    g ln F added, ``truth[q]`` then ``(a ln 1.1, b ln 1.1, g)``."""
     rng = np.random.default_rng(seed)
     ke = 3e7 * np.exp(rng.uniform(-0.4, 0.4, n))
     kr = 2.5e8 * np.exp(rng.uniform(-0.1, 0.1, n))
+    F = None if loads is None else rng.uniform(*loads, n)
     nb = len(BANDS)
     truth, rows = {}, {}
     levels = {}
@@ -33,8 +37,13 @@ def _synthetic_rows(n=21, seed=5):
         c = np.linspace(100.0, 60.0, nb)
         levels[q] = c + np.outer(np.log(ke), a) + np.outer(np.log(kr), b)  # (n, nb) dB
         truth[q] = (a * np.log(1.1), b * np.log(1.1))
+        if F is not None:
+            g = np.linspace(-2.0, 5.0, nb) * (k + 1)
+            levels[q] = levels[q] + np.outer(np.log(F), g)
+            truth[q] += (g,)
     for i in range(n):
-        row = [float(i), 0.5, 0.5, ke[i], kr[i], 1.3e-3, 0.9, 0.02]
+        row = [float(i), 0.5, 0.5, *([] if F is None else [F[i]]), ke[i], kr[i], 1.3e-3, 0.9,
+               0.02]
         for q in QUANTITIES:  # rms values, then the same as levels dB re ISO 1683
             row += list(10 ** (levels[q][i] / 20))
         for q in QUANTITIES:
@@ -285,42 +294,22 @@ def test_fixed_load_range_at_the_sets_load_is_todays_study(params, tmp_path):
         assert np.array_equal(a[k], b[k]), k
 
 
-def _synthetic_load_rows(n=23, seed=6):
-    """Band levels c + a ln k_e + b ln k_r + g ln F (dB) with known a, b, g."""
-    rng = np.random.default_rng(seed)
-    ke = 3e7 * np.exp(rng.uniform(-0.4, 0.4, n))
-    kr = 2.5e8 * np.exp(rng.uniform(-0.1, 0.1, n))
-    F = rng.uniform(*LOADS, n)
-    nb = len(BANDS)
-    rows, truth = {}, {}
-    levels = {}
-    for k, q in enumerate(QUANTITIES):
-        a, b = np.linspace(-1.0, 2.0, nb) + k, np.linspace(3.0, -4.0, nb) - k
-        g = np.linspace(-2.0, 5.0, nb) * (k + 1)
-        levels[q] = (np.linspace(100.0, 60.0, nb) + np.outer(np.log(ke), a)
-                     + np.outer(np.log(kr), b) + np.outer(np.log(F), g))
-        truth[q] = g
-    for i in range(n):
-        row = [float(i), 0.5, 0.5, F[i], ke[i], kr[i], 1.3e-3, 0.9, 0.02]
-        for q in QUANTITIES:
-            row += list(10 ** (levels[q][i] / 20))
-        for q in QUANTITIES:
-            row += list(levels[q][i] - 20 * np.log10(ISO_1683[q]))
-        rows[i] = row
-    return rows, F, truth
-
-
 def test_summary_load_slope_on_rows_with_known_answers():
     """Rows built with a known dB per ln F slope g: sens_load_db = g ln 1.1, load_span_db =
     g ln(F_max / F_min), the sampled extremes reported."""
-    rows, F, truth = _synthetic_load_rows()
+    rows, _, truth = _synthetic_rows(23, 6, loads=LOADS)
     assert len(rows[0]) == len(columns(True))
+    F = np.array([rows[i][3] for i in rows])
     sm = summarise(rows)
     assert (sm["load_min"], sm["load_max"]) == (F.min(), F.max())
     for q in QUANTITIES:
-        e = np.max(np.abs(sm[f"{q}_sens_load_db"] - truth[q] * np.log(1.1)))  # measured 7.4e-15
+        g = truth[q][2]
+        for key, want in zip(("elastic", "rigid"), truth[q]):  # the pads' slopes still exact
+            e = np.max(np.abs(sm[f"{q}_sens_{key}_db"] - want))  # measured ≤ 1.9e-14 dB
+            assert e <= 7e-14, f"{q} sensitivity to the {key} part off by {e:.2e} dB/10 %"
+        e = np.max(np.abs(sm[f"{q}_sens_load_db"] - g * np.log(1.1)))  # measured 7.4e-15
         assert e <= 3.7e-14, f"{q} load slope off by {e:.2e} dB/10 %"
-        e = np.max(np.abs(sm[f"{q}_load_span_db"] - truth[q] * np.log(F.max() / F.min())))
+        e = np.max(np.abs(sm[f"{q}_load_span_db"] - g * np.log(F.max() / F.min())))
         assert e <= 4.8e-13, f"{q} load span off by {e:.2e} dB"  # measured 9.6e-14
 
 

@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from .characteristics import MixedPad
-from .equilibrium import equilibrium_of, solve_equilibrium
+from .equilibrium import solve_equilibrium
 from .errors import ParameterError, RailtrackError, integer, require
 from .outputs import MARKER, check_file, is_marked_json, marked, write_atomic, write_json
 from .roughness import psd_from_spec
@@ -180,7 +180,9 @@ def evaluate(params, settings, i):
                 _limit_message(params, pad, hi, f"sample {i}'s pad (t_lo {t_lo:.6g}, "
                                f"t_hi {t_hi:.6g})") + "; allowed: HI at most the lightest "
                 "drawn pad's limit (finished rows are kept; use another --out)")
-    eq = equilibrium_of(params, pad, load)
+    # the variant's own fits (equilibrium_of would fit the pad and the ballast again)
+    eq = solve_equilibrium(variant.law, params.EI, params.load if load is None else load,
+                           w_limit=variant.w_limit)
     psd = None if settings.roughness is None else psd_from_spec(settings.roughness)
     s = band_spectra(params, pad, settings.damping, None, 10.0, 1000.0, equilibrium=eq,
                      speed_ms=settings.speed_ms, psd=psd)

@@ -420,3 +420,26 @@ def test_study_cli_load_range_json(tmp_path, capsys):
     assert main(argv) == 0
     again = json.loads(capsys.readouterr().out)
     assert again["reused"] == 5 and again["results_digest"] == doc["results_digest"]
+
+
+def test_study_plot_draws_the_load_slope_beside_the_pads(tmp_path):
+    """Panel b carries the wheel-load slope of force and rail (dB per +10 %), at the
+    values the summary holds (synthetic rows with known slopes)."""
+    pytest.importorskip("matplotlib", reason="plots extra absent (.ci/run installs it)")
+    import matplotlib.pyplot as plt
+    from railtrack.plots import plot_study
+    rows, _, truth = _synthetic_rows(23, 6, loads=LOADS)
+    captured = {}
+    real_close = plt.close
+    plt.close = lambda fig=None: captured.setdefault("fig", fig)
+    try:
+        plot_study(summarise(rows), tmp_path / "s.png")
+    finally:
+        plt.close = real_close
+    ax = captured["fig"].axes[1]
+    lines = {ln.get_label(): ln.get_ydata() for ln in ax.get_lines()}
+    for q, short in (("contact_force_rms", "force"), ("rail_velocity_rms", "rail")):
+        e = np.max(np.abs(lines[f"{short}, wheel load"] - truth[q][2] * np.log(1.1)))
+        assert e <= 3.7e-14, f"{short} load slope drawn off by {e:.2e} dB"  # measured ≤ 7e-15
+    assert "wheel load" in ax.get_title()
+    real_close(captured["fig"])

@@ -435,7 +435,11 @@ def summarise(rows):
       held), ``{q}_load_span_db`` the fitted change from the lightest to the heaviest
       sampled load (slope × ln(F_max/F_min)), and ``load_min``, ``load_max`` (N). One
       fit for pads and load: the three slopes are read side by side in the same unit, and
-      the load, drawn independently of the pads, does not bias the pads' slopes.
+      the load, drawn independently of the pads, does not bias the pads' slopes;
+    * and, since the load moves the track resonances (an effect a slope averages away),
+      load quartiles: ``load_bin_edges`` (N, 5 values: the 0, 25, 50, 75, 100 %
+      percentiles of the sampled loads) and ``{level}_by_load_db`` (4 × bands): median
+      band level of the samples in each quartile minus the median of all samples, dB.
     """
     data = np.array([rows[i] for i in sorted(rows)])
     has_load = data.shape[1] == len(columns(True))
@@ -466,6 +470,11 @@ def summarise(rows):
             if X.shape[1] == 4:
                 out[f"{q}_sens_load_db"] = coef[3] * per_10
                 out[f"{q}_load_span_db"] = coef[3] * np.log(F.max() / F.min())
+                edges = np.percentile(F, [0, 25, 50, 75, 100])
+                k = np.searchsorted(edges[1:-1], F, side="right")  # quartile of each sample
+                out["load_bin_edges"] = edges
+                out[f"{lq}_by_load_db"] = np.array(
+                    [np.median(level[k == b], axis=0) for b in range(4)]) - np.median(level, axis=0)
     return out
 
 

@@ -313,6 +313,33 @@ def test_summary_load_slope_on_rows_with_known_answers():
         assert e <= 4.8e-13, f"{q} load span off by {e:.2e} dB"  # measured 9.6e-14
 
 
+def test_summary_load_quartiles_of_a_step_in_load():
+    """Levels c + D [F > median F] (24 rows, distinct loads), the heaviest sample 20 D
+    further out (an outlier medians ignore): the lower two load quartiles sit D/2 below the
+    overall median (c + D/2), the upper two D/2 above; the edges are the loads' 0, 25, 50,
+    75, 100 % percentiles."""
+    n = 24
+    rows, _, _ = _synthetic_rows(n, 6, loads=LOADS)
+    F = np.array([rows[i][3] for i in range(n)])
+    nb = len(BANDS)
+    c, D = np.linspace(90.0, 70.0, nb), np.linspace(-3.0, 6.0, nb)
+    start = len(columns(True)) - 2 * len(QUANTITIES) * nb
+    for i in range(n):
+        L = c + D * (F[i] > np.median(F)) + 20 * D * (F[i] == F.max())
+        for k, q in enumerate(QUANTITIES):  # the rms columns the summary reads
+            rows[i][start + k * nb:start + (k + 1) * nb] = list(ISO_1683[q] * 10 ** (L / 20))
+    sm = summarise(rows)
+    srt = np.sort(F)
+    pos = np.array([0, 0.25, 0.5, 0.75, 1.0]) * (n - 1)  # linear-interpolation percentiles
+    edges = srt[np.floor(pos).astype(int)] + (pos % 1) * (srt[np.ceil(pos).astype(int)]
+                                                         - srt[np.floor(pos).astype(int)])
+    assert np.max(np.abs(sm["load_bin_edges"] / edges - 1)) <= 1e-15
+    want = np.outer([-0.5, -0.5, 0.5, 0.5], D)
+    for q in QUANTITIES:
+        e = np.max(np.abs(sm[f"{level_name(q)}_by_load_db"] - want))  # measured 8.9e-15 dB
+        assert e <= 4.4e-14, f"{q} level by load quartile off by {e:.2e} dB"
+
+
 def test_summary_load_slope_is_the_derivative_of_the_fixed_load_spectrum(params, tmp_path):
     """Narrow band (width 2 %) and narrow load range (100 kN ± 2 %): the fitted dB per +10 %
     load tends to ln 1.1 · dL/dln F of the medium pad, here by central differences of two
@@ -417,6 +444,7 @@ def test_study_cli_load_range_json(tmp_path, capsys):
     assert doc["results_digest"] == results_digest(rows, 5)
     summary = json.loads(out.with_suffix(".summary.json").read_text())["summary"]
     assert len(summary["contact_force_rms_sens_load_db"]) == len(BANDS)
+    assert np.shape(summary["rail_velocity_level_by_load_db"]) == (4, len(BANDS))
     assert main(argv) == 0
     again = json.loads(capsys.readouterr().out)
     assert again["reused"] == 5 and again["results_digest"] == doc["results_digest"]

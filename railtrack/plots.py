@@ -468,7 +468,8 @@ def plot_study(summary, path, tradeoff=None, caption=""):
     only by the weighting of ``|α_w|²`` inside each band).
     """
     c = summary["band_centre"]
-    nrows = 3 if tradeoff else 2
+    by_load = summary.get("contact_force_level_by_load_db")
+    nrows = 2 + bool(tradeoff) + (by_load is not None)
     short = {"contact_force_rms": "force", "wheel_velocity_rms": "wheel",
              "rail_velocity_rms": "rail"}
     with style():
@@ -510,12 +511,20 @@ def plot_study(summary, path, tradeoff=None, caption=""):
             a.set(ylabel="dB per +10 % stiffness", title="b) sensitivity to the pad stiffness")
         if a.get_lines()[:-1]:
             a.legend(loc="lower left", ncols=2, handlelength=1.8, columnspacing=1.0)
+        if by_load is not None:  # the load moves resonances: the slope alone averages that
+            a, e = ax[2], np.asarray(summary["load_bin_edges"]) / 1e3
+            for k, ls in enumerate(("-", "--", "-.", ":")):
+                a.plot(c, by_load[k], color="k", ls=ls, label=f"{e[k]:.0f}-{e[k + 1]:.0f} kN")
+            a.axhline(0, color="k", lw=0.6)
+            a.set(ylabel="median - all (dB)", title="c) force level by wheel-load quartile")
+            a.legend(loc="lower left", ncols=2)
         if tradeoff:
-            a = ax[2]
+            a = ax[-1]
             for (width, s), ls in zip(sorted(tradeoff.items(), reverse=True),
                                       ("-", "--", "-.", ":")):
                 a.plot(c, s["contact_force_rms_spread_db"], color="k", ls=ls, label=f"{width:.0%}")
-            a.set(ylabel="5-95 % spread (dB)", title="c) force spread vs tolerance-band width")
+            a.set(ylabel="5-95 % spread (dB)", title=f"{'cd'[by_load is not None]}) force "
+                  "spread vs tolerance-band width")
             a.legend(loc="upper left", ncols=2, title="band width")
         for a in ax:
             band_axis(a, c[0], c[-1])

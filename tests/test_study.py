@@ -470,4 +470,8 @@ def test_study_plot_draws_the_load_slope_beside_the_pads(tmp_path):
         e = np.max(np.abs(lines[f"{short}, wheel load"] - truth[q][2] * np.log(1.1)))
         assert e <= 3.7e-14, f"{short} load slope drawn off by {e:.2e} dB"  # measured ≤ 7e-15
     assert "wheel load" in ax.get_title()
+    quart = captured["fig"].axes[2]  # panel c: the force level by load quartile
+    e = max(np.max(np.abs(ln.get_ydata() - want)) for ln, want in
+            zip(quart.get_lines(), summarise(rows)["contact_force_level_by_load_db"]))
+    assert e == 0.0, f"quartile curves drawn off by {e:.2e} dB"
     real_close(captured["fig"])

@@ -124,14 +124,9 @@ def columns(load=False):
             + [f"{level_name(q)}_{c:g}" for q in QUANTITIES for c in NOMINAL])
 
 
-def _band_pad(params, t_lo, t_hi, name):
-    return MixedPad(params.soft, params.stiff, t_lo, name=name, t_high=t_hi)
-
-
-def _limit_message(params, pad, hi, where):
-    from .loadfits import load_limit
+def _limit_message(params, pad, hi, where, limit):
     return (f"--load-range HI = {hi:.6g} N is beyond the applicability limit of {where} "
-            f"({load_limit(params, pad):.6g} N, where its rail displacement reaches "
+            f"({limit:.6g} N, where its rail displacement reaches "
             f"{params.variant(pad).w_limit * 1e3:.4g} mm)")
 
 
@@ -142,7 +137,7 @@ def check_load_range(params, settings):
     """Refuse, before any work, an ``HI`` beyond the applicability limit of the band's pads.
 
     Screened: the 3 × 3 pads ``t_lo, t_hi`` in {1/2 − width/2, 1/2, 1/2 + width/2} (over
-    the full band the limit varies between 141.8 and 150 kN for the default set, lowest
+    the full band the limit varies between 141.5 and 150 kN for the default set, lowest
     near ``t_lo = 1/2, t_hi = 0``). A drawn pad between them that fails is caught by its
     sample (:func:`evaluate`). Raises :class:`ParameterError` naming the allowed range.
     """
@@ -153,17 +148,16 @@ def check_load_range(params, settings):
     if key in _SCREENED:
         return
     ts = (0.5 - w / 2, 0.5, 0.5 + w / 2)
-    pads = [_band_pad(params, a, b, f"band position t_lo {a:g}, t_hi {b:g}")
-            for a in ts for b in ts]
+    pads = [MixedPad(params.soft, params.stiff, a, name=f"band position t_lo {a:g}, t_hi {b:g}",
+                     t_high=b) for a in ts for b in ts]
     for pad in pads:
         v = params.variant(pad)
         if solve_equilibrium(v.law, params.EI, hi).w0 > v.w_limit:
             from .loadfits import load_limit
-            worst = min(pads, key=lambda p: load_limit(params, p))
+            limit, worst = min((load_limit(params, p), k) for k, p in enumerate(pads))
             raise ParameterError(
-                _limit_message(params, worst, hi, f"the pad at {worst.name}") +
-                f"; allowed with --width {w:g}: 0 < LO <= HI <= "
-                f"{load_limit(params, worst):.6g} N")
+                _limit_message(params, pads[worst], hi, f"the pad at {pads[worst].name}", limit)
+                + f"; allowed with --width {w:g}: 0 < LO <= HI <= {limit:.6g} N")
     _SCREENED[key] = True
 
 
@@ -176,10 +170,12 @@ def evaluate(params, settings, i):
     if load is not None:  # every drawn pad valid up to HI (w0 grows with the load)
         hi = settings.load_range[1]
         if solve_equilibrium(variant.law, params.EI, hi).w0 > variant.w_limit:
+            from .loadfits import load_limit
             raise ParameterError(
                 _limit_message(params, pad, hi, f"sample {i}'s pad (t_lo {t_lo:.6g}, "
-                               f"t_hi {t_hi:.6g})") + "; allowed: HI at most the lightest "
-                "drawn pad's limit (finished rows are kept; use another --out)")
+                               f"t_hi {t_hi:.6g})", load_limit(params, pad))
+                + "; allowed: HI at most the lightest drawn pad's limit (finished rows are "
+                "kept; use another --out)")
     # the variant's own fits (equilibrium_of would fit the pad and the ballast again)
     eq = solve_equilibrium(variant.law, params.EI, params.load if load is None else load,
                            w_limit=variant.w_limit)
@@ -231,8 +227,9 @@ def _valid(parts, settings, load=False):
     """The row of one table line, or None if it cannot be trusted.
 
     Trusted: complete (every column and the checksum), parseable, finite, a whole
-    non-negative sample index whose band positions are the ones this seed and width
-    draw, and a checksum that matches the values and the settings.
+    non-negative sample index whose band positions (and ``load``, a table with the load
+    column) are the ones these settings draw, and a checksum that matches the values and
+    the settings.
     """
     if len(parts) != len(columns(load)) + 1:
         return None

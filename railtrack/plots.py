@@ -460,14 +460,16 @@ def plot_pad_ratios(p, path, damping=("causal", "hysteretic"), title_suffix=""):
 
 def plot_study(summary, path, tradeoff=None, caption=""):
     """Study results: the 5–95 % band of each band level about its median, the
-    sensitivities, and (``tradeoff``) the spread against the tolerance-band width.
+    sensitivities (to the wheel load too when it was sampled), and (``tradeoff``) the
+    spread against the tolerance-band width.
 
     The wheel velocity is drawn as markers: its pad-to-pad variation is close to that of
     the contact force (``H_u = −α_w H_Q`` with ``α_w`` independent of the pad; they differ
     only by the weighting of ``|α_w|²`` inside each band).
     """
     c = summary["band_centre"]
-    nrows = 3 if tradeoff else 2
+    by_load = summary.get("contact_force_level_by_load_db")
+    nrows = 2 + bool(tradeoff) + (by_load is not None)
     short = {"contact_force_rms": "force", "wheel_velocity_rms": "wheel",
              "rail_velocity_rms": "rail"}
     with style():
@@ -497,16 +499,32 @@ def plot_study(summary, path, tradeoff=None, caption=""):
                        mfc="none", ls="-", label=f"{short[q]}, rigid part")
                 a.plot(c, summary[f"{q}_sens_elastic_db"], color=kw["color"], ls=":", lw=1.4,
                        label=f"{short[q]}, elastic part")
+            if f"{q}_sens_load_db" in summary:
+                kw = QUANTITY_STYLE[q]
+                a.plot(c, summary[f"{q}_sens_load_db"], color=kw["color"], ls="--", lw=1.4,
+                       label=f"{short[q]}, wheel load")
         a.axhline(0, color="k", lw=0.6)
-        a.set(ylabel="dB per +10 % stiffness", title="b) sensitivity to the pad stiffness")
+        if "contact_force_rms_sens_load_db" in summary:
+            a.set(ylabel="dB per +10 %", title="b) sensitivity to the pad stiffness and the "
+                  "wheel load")
+        else:
+            a.set(ylabel="dB per +10 % stiffness", title="b) sensitivity to the pad stiffness")
         if a.get_lines()[:-1]:
             a.legend(loc="lower left", ncols=2, handlelength=1.8, columnspacing=1.0)
+        if by_load is not None:  # the load moves resonances: the slope alone averages that
+            a, e = ax[2], np.asarray(summary["load_bin_edges"]) / 1e3
+            for k, ls in enumerate(("-", "--", "-.", ":")):
+                a.plot(c, by_load[k], color="k", ls=ls, label=f"{e[k]:.0f}-{e[k + 1]:.0f} kN")
+            a.axhline(0, color="k", lw=0.6)
+            a.set(ylabel="median - all (dB)", title="c) force level by wheel-load quartile")
+            a.legend(loc="lower left", ncols=2)
         if tradeoff:
-            a = ax[2]
+            a = ax[-1]
             for (width, s), ls in zip(sorted(tradeoff.items(), reverse=True),
                                       ("-", "--", "-.", ":")):
                 a.plot(c, s["contact_force_rms_spread_db"], color="k", ls=ls, label=f"{width:.0%}")
-            a.set(ylabel="5-95 % spread (dB)", title="c) force spread vs tolerance-band width")
+            a.set(ylabel="5-95 % spread (dB)", title=f"{'cd'[by_load is not None]}) force "
+                  "spread vs tolerance-band width")
             a.legend(loc="upper left", ncols=2, title="band width")
         for a in ax:
             band_axis(a, c[0], c[-1])

@@ -1,104 +1,291 @@
-"""Microseconds per FMU step (setReal + doStep + getReal) through fmpy for the PythonFMU and
-the native FMU, and per step of the native FMU in the C host of the tests (no Python in the
-process), against the same fitted model stepped in-process with numpy; prints the ratios.
+"""Microseconds per FMU step (set the force + doStep + get the rail displacement) for each way
+of calling the FMUs from Python, for the native FMU (FMI 2.0 and 3.0) and the PythonFMU, and
+for the native FMUs in the C host of the tests (no Python in its process).
+
+Every variant steps the same precomputed force sequence at h = 1e-5 s (nothing but the calls
+and the loop is timed); the variants are timed in turn, REPEAT times each, the instance reset
+to equilibrium between repeats, and the min and median are printed, against two baselines
+run in the same process: an empty Python loop over the same sequence, and the same fitted
+model stepped in-process with numpy. All variants of one FMU end on the same output (checked).
+
+Variants ("through fmpy" always means: the FMU is extracted, loaded and instantiated by fmpy;
+what differs is what the loop calls):
+
+  fmpy list API     ``FMU2Slave.setReal([vr], [x])``, ``doStep(t, h)``, ``getReal([vr])``
+  fmpy raw wrappers fmpy's bound ``fmu.fmi2SetReal/fmi2DoStep/fmi2GetReal`` with ctypes arrays
+                    made once (fmpy's status check and ctypes' argument conversion remain)
+  dll, fmpy types   the functions of the library fmpy loaded (``fmu.dll.fmi2SetReal``, with
+                    the argtypes fmpy set), arrays made once, statuses checked in the loop
+  dll, no convert   the same library functions as fresh ctypes objects without argtypes,
+                    every argument already a ctypes object (nothing converted), checked
+  FastFMI2.step     railtrack.fmicall.FastFMI2: the previous variant behind a method
+                    (``step(t, h, [x]) -> [w]``), what the co-simulation harness uses
 
     python benchmarks/bench_fmu.py
 """
+import os
+import statistics
 import subprocess
 import tempfile
 import time
+from ctypes import byref, c_bool, c_double, c_int, c_size_t, c_uint, c_void_p
 from pathlib import Path
 
 import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
+from fmpy.fmi3 import FMU3Slave
 
 from railtrack.fits import load_fit, model_of
+from railtrack.fmicall import FastFMI2
 from railtrack.fmu import build_fmus
 from railtrack.native import fmi_header_dir
 from railtrack.statespace import zoh
 from railtrack.track import load_parameters
 
-N = 50_000
+N = 20_000
+REPEAT = 7
 N_HOST = 5_000_000
 H = 1e-5
 HOST = Path(__file__).resolve().parent.parent / "tests" / "c_host" / "host.c"
+TS = (np.arange(N) * H).tolist()
+XS = (1e5 + 1e3 * np.sin(np.arange(N) * 1e-3)).tolist()  # force, N
 
 
-def fmu_loop(path, raw=False):
-    md = read_model_description(path)
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(path),
-                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="bench")
-    fmu.instantiate()
-    fmu.setupExperiment(startTime=0.0)
-    fmu.enterInitializationMode()
-    fmu.exitInitializationMode()
-    f_in, w_out = [vr["contact_force"]], [vr["rail_displacement"]]
-    t = 0.0
-    start = time.perf_counter()
-    if raw:  # fmpy's fmi2* wrappers with ctypes arrays made once (what a lean master does)
-        from ctypes import c_double, c_uint
-        c, vf, vw = fmu.component, (c_uint * 1)(*f_in), (c_uint * 1)(*w_out)
+def _fail(call):
+    raise RuntimeError(f"{call} failed")
+
+
+# --- the FMUs --------------------------------------------------------------------------------
+
+class Slave:
+    """One fmpy co-simulation instance of an FMI 2.0 or 3.0 FMU; ``reset`` back to equilibrium."""
+
+    def __init__(self, path):
+        md = read_model_description(path)
+        self.v3 = md.fmiVersion.startswith("3")
+        self.vr = {v.name: v.valueReference for v in md.modelVariables}
+        self.fmu = (FMU3Slave if self.v3 else FMU2Slave)(
+            guid=md.guid, unzipDirectory=extract(path),
+            modelIdentifier=md.coSimulation.modelIdentifier, instanceName="bench")
+        self.fmu.instantiate()
+        self._init()
+
+    def _init(self):
+        if self.v3:
+            self.fmu.enterInitializationMode(startTime=0.0)
+        else:
+            self.fmu.setupExperiment(startTime=0.0)
+            self.fmu.enterInitializationMode()
+        self.fmu.exitInitializationMode()
+
+    def reset(self):
+        self.fmu.reset()
+        self._init()
+
+    def close(self):
+        self.fmu.terminate()
+        self.fmu.freeInstance()
+
+
+class Slave2(Slave):
+    def variants(self):
+        fmu, f_in, w_out = self.fmu, self.vr["contact_force"], self.vr["rail_displacement"]
+        c = fmu.component
+        vi, vo = (c_uint * 1)(f_in), (c_uint * 1)(w_out)
         val, out = (c_double * 1)(), (c_double * 1)()
-        for k in range(N):
-            val[0] = 1e5 + 1e3 * np.sin(k * 1e-3)
-            fmu.fmi2SetReal(c, vf, 1, val)
-            fmu.fmi2DoStep(c, t, H, 1)
-            fmu.fmi2GetReal(c, vw, 1, out)
-            t += H
-    else:
-        for k in range(N):
-            fmu.setReal(f_in, [1e5 + 1e3 * np.sin(k * 1e-3)])
-            fmu.doStep(t, H)
-            fmu.getReal(w_out)
-            t += H
-    elapsed = time.perf_counter() - start
-    fmu.terminate()
-    fmu.freeInstance()
-    return elapsed / N
+
+        def list_api():
+            for t, x in zip(TS, XS):
+                fmu.setReal([f_in], [x])
+                fmu.doStep(t, H)
+                w = fmu.getReal([w_out])[0]
+            return w
+
+        def raw_wrappers():  # fmpy raises on a status above warning
+            S, D, G = fmu.fmi2SetReal, fmu.fmi2DoStep, fmu.fmi2GetReal
+            for t, x in zip(TS, XS):
+                val[0] = x
+                S(c, vi, 1, val)
+                D(c, t, H, 1)
+                G(c, vo, 1, out)
+                w = out[0]
+            return w
+
+        def dll_fmpy_types():
+            S, D, G = fmu.dll.fmi2SetReal, fmu.dll.fmi2DoStep, fmu.dll.fmi2GetReal
+            for t, x in zip(TS, XS):
+                val[0] = x
+                if S(c, vi, 1, val) > 1 or D(c, t, H, 1) > 1 or G(c, vo, 1, out) > 1:
+                    _fail("set/doStep/get")
+                w = out[0]
+            return w
+
+        def dll_no_convert():
+            S, D, G = (fmu.dll[n] for n in ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal"))
+            for f in (S, D, G):
+                f.argtypes, f.restype = None, c_int
+            cc, one, tt, hh, true = c_void_p(c), c_size_t(1), c_double(), c_double(H), c_int(1)
+            for t, x in zip(TS, XS):
+                val[0] = x
+                tt.value = t
+                if S(cc, vi, one, val) > 1 or D(cc, tt, hh, true) > 1 or \
+                        G(cc, vo, one, out) > 1:
+                    _fail("set/doStep/get")
+                w = out[0]
+            return w
+
+        fast = FastFMI2(fmu, [f_in], [w_out])
+
+        def fastfmi2():
+            step = fast.step
+            for t, x in zip(TS, XS):
+                w = step(t, H, (x,))[0]
+            return w
+
+        return {"fmpy list API": list_api, "fmpy raw wrappers": raw_wrappers,
+                "dll, fmpy types": dll_fmpy_types, "dll, no convert": dll_no_convert,
+                "FastFMI2.step": fastfmi2}
 
 
-def host_loop(path, tmp):
-    exe = Path(tmp) / "host"
-    subprocess.run(["cc", "-std=c99", "-O2", "-D_POSIX_C_SOURCE=199309L",
-                    f"-I{fmi_header_dir()}", str(HOST), "-o", str(exe), "-ldl"], check=True)
-    md = read_model_description(path)
-    lib = Path(extract(path)) / "binaries" / "linux64" / "RailTrackNative.so"
-    out = subprocess.run([str(exe), "2", str(lib), md.guid, "medium", "bench", str(N_HOST)],
-                         env={}, capture_output=True, text=True, check=True).stdout
-    return float(out.split()[0]) * 1e-9
+# --- FMI 3.0: fmpy list API and direct calls-----------------------------------------------------------------------
+
+class Slave3(Slave):
+    def variants(self):
+        fmu, f_in, w_out = self.fmu, self.vr["contact_force"], self.vr["rail_displacement"]
+        vi, vo = (c_uint * 1)(f_in), (c_uint * 1)(w_out)
+        val, out = (c_double * 1)(), (c_double * 1)()
+
+        def list_api():
+            for t, x in zip(TS, XS):
+                fmu.setFloat64([f_in], [x])
+                fmu.doStep(t, H)
+                w = fmu.getFloat64([w_out])[0]
+            return w
+
+        def dll_no_convert():
+            S, D, G = (fmu.dll[n] for n in ("fmi3SetFloat64", "fmi3DoStep", "fmi3GetFloat64"))
+            for f in (S, D, G):
+                f.argtypes, f.restype = None, c_int
+            cc, one, tt, hh = c_void_p(fmu.component), c_size_t(1), c_double(), c_double(H)
+            flags = [c_bool() for _ in range(3)]
+            ev, term, early = (byref(b) for b in flags)
+            last = byref(c_double())
+            true = c_bool(True)
+            for t, x in zip(TS, XS):
+                val[0] = x
+                tt.value = t
+                if S(cc, vi, one, val, one) > 1 or \
+                        D(cc, tt, hh, true, ev, term, early, last) > 1 or \
+                        G(cc, vo, one, out, one) > 1:
+                    _fail("set/doStep/get")
+                w = out[0]
+            return w
+
+        return {"fmpy list API": list_api, "dll, no convert": dll_no_convert}
 
 
-def numpy_loop(doc):
+# --- baselines, C host, timing -----------------------------------------------------------------
+
+def baselines(doc):
     ss = model_of(doc)
     Phi, Gam = zoh(ss, H)
-    C, x = ss.C, np.zeros(ss.order)
-    start = time.perf_counter()
-    for k in range(N):
-        x = Phi @ x + Gam * (1e3 * np.sin(k * 1e-3))
-        float(C @ x)
-    return (time.perf_counter() - start) / N
+    C, load = ss.C, doc["static_load"]
+
+    def empty_loop():
+        for t, x in zip(TS, XS):
+            w = x
+        return w
+
+    def numpy_step():
+        x_ = np.zeros(ss.order)
+        for t, x in zip(TS, XS):
+            x_ = Phi @ x_ + Gam * (x - load)
+            w = float(C @ x_)
+        return w
+
+    return {"empty Python loop": empty_loop, "in-process numpy step": numpy_step}
+
+
+def timed(groups):
+    """``{group: {variant: (min us, median us, last output)}}``, the variants of all groups
+    timed in turn REPEAT times (a load burst on the shared machine hits them all alike)."""
+    times = {g: {v: [] for v in loops} for g, (_, loops) in groups.items()}
+    last = {}
+    for _ in range(REPEAT):
+        for g, (slave, loops) in groups.items():
+            for v, loop in loops.items():
+                if slave is not None:
+                    slave.reset()
+                start = time.perf_counter()
+                last[g, v] = loop()
+                times[g][v].append((time.perf_counter() - start) / N * 1e6)
+    return {g: {v: (min(r), statistics.median(r), last[g, v]) for v, r in rows.items()}
+            for g, rows in times.items()}
+
+
+def host_bench(exe, path, version):
+    md = read_model_description(path)
+    folder = Path(extract(path))
+    plat, token = (("linux64", md.guid) if version == 2
+                   else ("x86_64-linux", md.instantiationToken))
+    lib = folder / "binaries" / plat / f"{md.coSimulation.modelIdentifier}.so"
+    best = []
+    for _ in range(3):
+        out = subprocess.run([str(exe), str(version), str(lib), token, "medium", "bench",
+                              str(N_HOST)], env={}, capture_output=True, text=True,
+                             check=True).stdout
+        best.append(float(out.split()[0]) * 1e-3)
+    return min(best), statistics.median(best)
 
 
 def main():
     params = load_parameters()
+    print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())} "
+          f"({os.cpu_count()} cores)")
     with tempfile.TemporaryDirectory() as tmp:
-        paths = build_fmus(tmp, kinds=("python", "native"))
-        t_py = fmu_loop(str(paths["python"]))
-        t_nat = fmu_loop(str(paths["native"]))
-        t_py_raw = fmu_loop(str(paths["python"]), raw=True)
-        t_nat_raw = fmu_loop(str(paths["native"]), raw=True)
-        t_host = host_loop(str(paths["native"]), tmp)
-    t_np = numpy_loop(load_fit(params, "medium"))
-    print(f"PythonFMU step (set+doStep+get via fmpy):   {t_py * 1e6:8.3f} us")
-    print(f"native FMU step (set+doStep+get via fmpy):  {t_nat * 1e6:8.3f} us")
-    print(f"PythonFMU step, fmpy raw fmi2* calls:       {t_py_raw * 1e6:8.3f} us")
-    print(f"native FMU step, fmpy raw fmi2* calls:      {t_nat_raw * 1e6:8.3f} us")
-    print(f"native FMU step in the C host:              {t_host * 1e6:8.3f} us")
-    print(f"in-process numpy step:                      {t_np * 1e6:8.3f} us")
-    print(f"ratio PythonFMU / native (fmpy):            {t_py / t_nat:8.2f}")
-    print(f"ratio PythonFMU via fmpy / in-process:      {t_py / t_np:8.2f}")
+        paths = build_fmus(tmp)
+        exe = Path(tmp) / "host"
+        subprocess.run(["cc", "-std=c99", "-O2", "-D_POSIX_C_SOURCE=199309L",
+                        f"-I{fmi_header_dir()}", str(HOST), "-o", str(exe), "-ldl"], check=True)
+        slaves = {"native FMI 2.0": Slave2(str(paths["native"])),
+                  "native FMI 3.0": Slave3(str(paths["native3"])),
+                  "PythonFMU FMI 2.0": Slave2(str(paths["python"]))}
+        groups = {"baselines": (None, baselines(load_fit(params, "medium")))}
+        groups.update({k: (s, s.variants()) for k, s in slaves.items()})
+        res = timed(groups)
+        for s in slaves.values():
+            s.close()
+        host = {"native FMI 2.0": host_bench(exe, str(paths["native"]), 2),
+                "native FMI 3.0": host_bench(exe, str(paths["native3"]), 3)}
+    print(f"load average after:  {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    empty, np_step = (res["baselines"][k][0] for k in ("empty Python loop",
+                                                        "in-process numpy step"))
+    print(f"us per set + doStep + get (h = {H:g} s, {N} steps, min / median of {REPEAT}); "
+          f"'x numpy' = min / min of the in-process numpy step")
+    print(f"| FMU | variant | min (us) | median (us) | x numpy |")
+    print("|---|---|---|---|---|")
+    for v, (lo, med, _) in res["baselines"].items():
+        print(f"| - | {v} | {lo:.3f} | {med:.3f} | {lo / np_step:.2f} |")
+    for g in slaves:
+        outs = {v: r[2] for v, r in res[g].items()}
+        if len(set(outs.values())) != 1:
+            raise RuntimeError(f"{g}: the variants end on different outputs {outs}")
+        for v, (lo, med, _) in res[g].items():
+            print(f"| {g} | {v} | {lo:.3f} | {med:.3f} | {lo / np_step:.2f} |")
+    for g, (lo, med) in host.items():
+        print(f"| {g} | C host (no Python; {N_HOST} steps, min / median of 3) | {lo:.4f} | "
+              f"{med:.4f} | {lo / np_step:.4f} |")
+    print(f"empty loop {empty:.3f} us of each row; native FMI 2.0, list API / FastFMI2.step: "
+          f"{res['native FMI 2.0']['fmpy list API'][0] / res['native FMI 2.0']['FastFMI2.step'][0]:.1f}; "
+          f"PythonFMU / native, list API: "
+          f"{res['PythonFMU FMI 2.0']['fmpy list API'][0] / res['native FMI 2.0']['fmpy list API'][0]:.1f}")
+    for g in slaves:
+        met = [v for v, r in res[g].items() if r[0] <= 3.0]
+        print(f"goal <= 3 us through fmpy, {g}: "
+              f"{'met by ' + ', '.join(met) if met else 'not met'}")
+    print(f"goal <= 0.2 us in the C host: "
+          f"{'met' if host['native FMI 2.0'][0] <= 0.2 else 'not met'}")
 
 
 if __name__ == "__main__":

@@ -40,6 +40,7 @@ from . import stepmap
 from .errors import ParameterError, RailtrackError, positive, require
 from .excitation import PROFILE_F_TOP, Defect, Harmonics, Profile
 from .fits import load_fit, model_of
+from .fmicall import FastFMI2, FMIStatusError
 from .fmu import DEFAULT_OUT, FMU_NAME, build_fmu
 from .hertz import contact_stiffness
 
@@ -240,28 +241,15 @@ class TrackFMU:
             self.positions = np.array(self._fmu.getReal([vr[f"wheel_position{x}"] for x in sfx]))
             self.w0_ports = np.array(self._fmu.getReal([vr[f"static_deflection{x}"]
                                                         for x in sfx]))
-        # preallocated ctypes arrays: fmpy's list-based setReal/getReal build new ones per
-        # call, a third of the per-step cost; the status checks stay fmpy's
-        from ctypes import byref
-        from fmpy.fmi2 import fmi2FMUstate, fmi2Real, fmi2True, fmi2ValueReference
+        # set + doStep + get and the FMU-state slot in direct library calls (fmpy's list API
+        # costs 3-4x as much per step); statuses checked there, reworded below
         names = CUBIC_INPUTS if self.cubic else CUBIC_INPUTS[:1]
         self._n_in = len(names) * N  # all ports' forces, then their rates 1..3
-        self._vr_in = (fmi2ValueReference * self._n_in)(*(vr[n + x] for n in names for x in sfx))
-        self._val_in = (fmi2Real * self._n_in)()
-        self._vr_out = (fmi2ValueReference * (2 * N))(
-            *(vr[n + x] for n in ("rail_displacement", "rail_velocity") for x in sfx))
-        self._val_out = (fmi2Real * (2 * N))()
-        self._c, self._true = self._fmu.component, fmi2True
-        # the raw ctypes functions (fmpy has set their argument types), statuses checked
-        # here: fmpy's Python wrappers cost as much as a native FMU's doStep
-        dll = self._fmu.dll
-        self._set, self._do, self._get = dll.fmi2SetReal, dll.fmi2DoStep, dll.fmi2GetReal
+        self._fast = FastFMI2(
+            self._fmu, [vr[n + x] for n in names for x in sfx],
+            [vr[n + x] for n in ("rail_displacement", "rail_velocity") for x in sfx],
+            fresh_state=md.coSimulation.modelIdentifier == "RailTrack")  # PythonFMU: new state
         self._eq = None
-        self._python_slave = md.coSimulation.modelIdentifier == "RailTrack"
-        self._scratch = fmi2FMUstate()
-        self._scratch_ref = byref(self._scratch)
-        self._get_state, self._set_state, self._free_state = (
-            dll.fmi2GetFMUstate, dll.fmi2SetFMUstate, dll.fmi2FreeFMUstate)
         if self.stateful:
             self._eq = self._fmu.getFMUstate()
 
@@ -273,48 +261,46 @@ class TrackFMU:
         U = np.asarray(U, dtype=float)
         if self._n_in == N and np.any(U[1:]):
             raise RailtrackError(f"the FMU {self.path} has no contact_force_rate inputs")
-        self._val_in[:] = U[:self._n_in // N].ravel().tolist()
-        c = self._c
-        status = (self._set(c, self._vr_in, self._n_in, self._val_in)
-                  or self._do(c, t, h, self._true)
-                  or self._get(c, self._vr_out, 2 * N, self._val_out))
-        if status > 1:
+        try:
+            out = np.array(self._fast.step(t, h, U[:self._n_in // N].ravel().tolist()))
+        except FMIStatusError as exc:
             raise RailtrackError(f"the track FMU refused the step at t = {t:.9g} s: status "
-                                 f"{STATUS.get(status, status)}; the reason is in the FMU's log")
-        out = np.array(self._val_out[:])
+                                 f"{STATUS.get(exc.status, exc.status)}; the reason is in the "
+                                 "FMU's log") from None
         return out[:N], out[N:]
 
     def step(self, t, h, force, rate=0.0, rate2=0.0, rate3=0.0):
         """Step ``[t, t + h]`` with ``F(t + τ) = force + rate τ + rate2 τ²/2 + rate3 τ³/6``
         (N, N/s, N/s², N/s³); returns total rail displacement and velocity at ``t + h``."""
-        v = self._val_in
-        v[0] = force
         if self._n_in == 4:
-            v[1], v[2], v[3] = rate, rate2, rate3
+            values = (force, rate, rate2, rate3)
         elif rate or rate2 or rate3:
             raise RailtrackError(f"the FMU {self.path} has no contact_force_rate inputs; "
                                  "rebuild it or use --scheme midpoint")
-        c = self._c
-        status = (self._set(c, self._vr_in, self._n_in, v) or self._do(c, t, h, self._true)
-                  or self._get(c, self._vr_out, 2, self._val_out))
-        if status > 1:  # above fmi2Warning: discard, error, fatal
+        else:
+            values = (force,)
+        try:
+            w, wv = self._fast.step(t, h, values)
+        except FMIStatusError as exc:  # above fmi2Warning: discard, error, fatal
             raise RailtrackError(f"the track FMU refused the step at t = {t:.9g} s (force "
-                                 f"{force:.6g} N): status {STATUS.get(status, status)}; the "
-                                 "reason is in the FMU's log")
-        return self._val_out[0], self._val_out[1]
+                                 f"{force:.6g} N): status {STATUS.get(exc.status, exc.status)}; "
+                                 "the reason is in the FMU's log") from None
+        return w, wv
 
     def checkpoint(self):
-        """Remember the current FMU state (one slot). FMI lets fmi2GetFMUstate overwrite
-        the state it is handed; PythonFMU allocates a new one instead (and would leak the
-        old), so for it the previous state is freed first."""
-        if self._scratch and self._python_slave:
-            self._free_state(self._c, self._scratch_ref)
-        if self._get_state(self._c, self._scratch_ref) > 1:
-            raise RailtrackError(f"the track FMU {self.path} could not save its state")
+        """Remember the current FMU state (one slot, reused; for PythonFMU, which allocates
+        a new state on every fmi2GetFMUstate, the previous one is freed first)."""
+        try:
+            self._fast.save_state()
+        except FMIStatusError:
+            raise RailtrackError(f"the track FMU {self.path} could not save its state") from None
 
     def rollback(self):
-        if self._set_state(self._c, self._scratch) > 1:
-            raise RailtrackError(f"the track FMU {self.path} could not restore its state")
+        try:
+            self._fast.restore_state()
+        except FMIStatusError:
+            raise RailtrackError(f"the track FMU {self.path} could not restore its state") \
+                from None
 
     def to_equilibrium(self):
         """The state right after initialisation: the static equilibrium at the start time."""
@@ -322,10 +308,10 @@ class TrackFMU:
 
     def close(self):
         try:
-            for s in (self._scratch, self._eq):
-                if s:
-                    self._fmu.freeFMUstate(s)
-            self._scratch = self._eq = None
+            self._fast.free_state()
+            if self._eq:
+                self._fmu.freeFMUstate(self._eq)
+            self._eq = None
             self._fmu.terminate()
             self._fmu.freeInstance()
         finally:

@@ -148,7 +148,7 @@ class Slave2(Slave):
                 "FastFMI2.step": fastfmi2}
 
 
-# --- FMI 3.0: fmpy list API and direct calls-----------------------------------------------------------------------
+# --- FMI 3.0: fmpy list API and direct calls ----------------------------------------------
 
 class Slave3(Slave):
     def variants(self):

@@ -196,7 +196,7 @@ def test_fmi3_equals_fmi2_at_a_non_grid_load_with_rates(unzipped):
     a.close(), b.close()
 
 
-def test_model_description_publishes_the_range(unzipped, lfits):
+def test_model_description_publishes_the_range(fmus, unzipped, lfits):
     for kind in ("native", "native3"):
         md = unzipped[kind][0]
         v = {x.name: x for x in md.modelVariables}
@@ -210,6 +210,7 @@ def test_model_description_publishes_the_range(unzipped, lfits):
         assert (float(f.start), float(f.min), float(f.max)) == (0.0, 0.0, 20.0)
         assert md.numberOfContinuousStates == max(
             a.order + b.order for fl in lfits.values() for a, b in zip(fl.models, fl.models[1:]))
+        assert fmus[kind].stat().st_size <= 2e6  # issue 11: the FMU stays small (0.28 MB)
         if kind == "native3":
             assert v["time"].valueReference == 14
             assert v["modal_state[1]"].valueReference == 15

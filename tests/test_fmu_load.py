@@ -253,3 +253,178 @@ def test_out_of_range_load_stops_fmpy_simulate_with_the_range(fmu_path):
     assert res.returncode != 0
     assert ("static_load = 19999.0 N is outside the range served with pad 'soft': allowed "
             "20000 to 142500 N") in res.stdout + res.stderr
+
+
+# --- load-scheduled run (load_filter_frequency > 0, LOADFMU.md item 4) --------------------
+
+def ramp_forces(h, n, loads=(100e3, 30e3), t_ramp=(0.5, 8.5)):
+    """Held forces at the step mid-points: ``loads[0]``, linear to ``loads[1]`` over
+    ``t_ramp`` (s), then held."""
+    t = (np.arange(n) + 0.5) * h
+    return np.interp(t, [0.0, *t_ramp, n * h], [loads[0], *loads, loads[1]])
+
+
+def test_slow_ramp_follows_the_static_curve_and_the_scheduled_model(params, docs, unzipped,
+                                                                    capsys):
+    """100 -> 30 kN over 8 s through the FMU at 2 Hz: w(t) against 'railtrack equilibrium
+    --load' at F(t) (1 % asked) and against railtrack.scheduled.simulate_scheduled."""
+    from railtrack.loadfits import LoadFits
+    from railtrack.scheduled import simulate_scheduled
+    h, n = 1e-3, 10_000
+    forces = ramp_forces(h, n)
+    got, w0, _, _ = run(unzipped, forces, h, [("pad", "medium"),
+                                              ("load_filter_frequency", 2.0)])
+    assert w0 == load_fit(params, "medium")["static_deflection"]
+    fits = LoadFits.from_document(docs["medium"])
+    _, ref, _ = simulate_scheduled(fits, forces, h, load=100e3, f_filter=2.0)
+    e = np.max(np.abs(got[:, 0] - ref) / ref)
+    assert e <= 1e-12, f"FMU vs simulate_scheduled: {e:.2e}"  # measured 2e-16
+    worst = 0.0
+    for k in range(250, n, 400):  # 25 points along the ramp and after it
+        assert main(["equilibrium", "--pad", "medium", "--load", repr(float(forces[k])),
+                     "--json"]) == 0
+        w_static = json.loads(capsys.readouterr().out)["w0"]
+        worst = max(worst, abs(got[k, 0] / w_static - 1))
+    assert worst <= 3e-3, f"w(t) off the static curve by {worst:.2e}"  # measured 1.4e-3
+
+
+def test_scheduled_velocity_is_the_rate_of_the_displacement(unzipped):
+    """A ramp given with its rate (contact_force_rate): rail_velocity against central
+    differences of rail_displacement (the term of the moving weights is left out)."""
+    md, folder = unzipped
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=folder,
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="vel")
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.setReal([vr["load_filter_frequency"]], [2.0])
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    h, n, slope = 1e-3, 3000, -10e3  # N/s
+    out = []
+    for k in range(n):
+        rate = slope if k >= 500 else 0.0
+        F = 100e3 + slope * max(k - 500, 0) * h
+        fmu.setReal([vr["contact_force"], vr["contact_force_rate"]], [F, rate])
+        fmu.doStep(k * h, h)
+        out.append(fmu.getReal([vr["rail_displacement"], vr["rail_velocity"]]))
+    fmu.terminate()
+    fmu.freeInstance()
+    out = np.array(out)
+    rate = (out[2:, 0] - out[:-2, 0]) / (2 * h)
+    k = slice(1000, n - 2)
+    ev = np.max(np.abs(out[1:-1, 1][k] - rate[k])) / np.max(np.abs(rate[k]))
+    assert ev <= 1e-2, f"rail_velocity vs the rate of w: {ev:.2e}"  # measured 3.3e-3
+
+
+def test_scheduled_run_is_exact_for_the_taylor_cubic(params, docs, unzipped):
+    """Cubic force inputs over each step against an ODE solution (scipy DOP853) of the
+    filter and the grid models around the load (the others carry no weight)."""
+    from scipy.integrate import solve_ivp
+    from railtrack.loadfits import LoadFits
+    doc, load, fc = docs["soft"], 61234.5, 3.0
+    h, n = 2e-3, 12
+    rng = np.random.default_rng(3)
+    U = np.column_stack([load + rng.normal(0, 2e3, n), rng.normal(0, 1e5, n),
+                         rng.normal(0, 1e7, n), rng.normal(0, 1e9, n)])
+    md, folder = unzipped
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=folder,
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="cubic")
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.setString([vr["pad"]], ["soft"])
+    fmu.setReal([vr["static_load"], vr["load_filter_frequency"]], [load, fc])
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    cubic = [vr[k] for k in ("contact_force", "contact_force_rate", "contact_force_rate2",
+                             "contact_force_rate3")]
+    got = []
+    for k in range(n):
+        fmu.setReal(cubic, list(U[k]))
+        fmu.doStep(k * h, h)
+        got.append(fmu.getReal([vr["rail_displacement"]])[0])
+    fmu.terminate()
+    fmu.freeInstance()
+    # reference: filter F̄'' = wc² (F - F̄) - 2 wc F̄', grid models j-1 .. j+2 driven by F - F̄
+    j = blend_of(doc, load)[0]
+    idx = range(max(j - 1, 0), min(j + 3, len(doc["grid"])))
+    mods = [(np.array(doc["grid"][i]["A"]), np.ravel(doc["grid"][i]["B"]),
+             np.ravel(doc["grid"][i]["C"])) for i in idx]
+    wc = 2 * np.pi * fc
+    sizes = [2] + [len(m[0]) for m in mods]
+    off = np.cumsum([0] + sizes)
+
+    def rhs(t, z, u):
+        F = u[0] + u[1] * t + u[2] * t ** 2 / 2 + u[3] * t ** 3 / 6
+        dz = np.empty_like(z)
+        dz[0], dz[1] = z[1], wc ** 2 * (F - z[0]) - 2 * wc * z[1]
+        for k, (A, B, _) in enumerate(mods):
+            s = slice(off[k + 1], off[k + 2])
+            dz[s] = A @ z[s] + B * (F - z[0])
+        return dz
+
+    z = np.zeros(off[-1])
+    z[0] = load
+    fits = LoadFits.from_document(doc)
+    ref = []
+    for k in range(n):
+        z = solve_ivp(rhs, (0, h), z, args=(U[k],), method="DOP853", rtol=1e-12,
+                      atol=1e-18).y[:, -1]
+        jj, lam, *_ = blend_of(doc, z[0])
+        assert jj in idx and jj + 1 in idx
+        x = {i: z[off[k2 + 1]:off[k2 + 2]] for k2, i in enumerate(idx)}
+        C = {i: mods[k2][2] for k2, i in enumerate(idx)}
+        ref.append(float(fits.static_deflection(z[0])) + (1 - lam) * C[jj] @ x[jj]
+                   + lam * C[jj + 1] @ x[jj + 1])
+    ref = np.array(ref)
+    dyn = ref - fits.static_deflection(load)
+    e = np.max(np.abs(np.array(got) - ref)) / np.max(np.abs(dyn))
+    assert e <= 2e-13, f"scheduled cubic step vs ODE: {e:.2e} of the dynamic range"  # 3.6e-14
+
+
+def test_scheduled_run_beyond_the_range_warns_once_and_holds_the_end_model(
+        params, unzipped, capfd):
+    """Down to 15 kN (below load_min): one warning, the run goes on; the foundation is
+    linear there, so w0's linear extension is still the equilibrium."""
+    h, n = 2e-3, 3000
+    forces = ramp_forces(h, n, (40e3, 15e3), (0.2, 4.2))
+    got, _, _, _ = run(unzipped, forces, h, [("pad", "stiff"), ("static_load", 40e3),
+                                             ("load_filter_frequency", 4.0)], logging=True)
+    log = "".join(capfd.readouterr())
+    assert log.count("left the served range 20000 to") == 1, log[-2000:]
+    v = params.variant("stiff")
+    w_static = solve_equilibrium(v.law, params.EI, 15e3).w0
+    assert abs(got[-1, 0] / w_static - 1) <= 1e-12, got[-1, 0] / w_static - 1  # 4e-16
+
+
+def test_scheduled_state_save_and_restore(unzipped):
+    md, folder = unzipped
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=folder,
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="st")
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.setReal([vr["load_filter_frequency"]], [2.0])
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    t = 0.0
+
+    def go(F, m):
+        nonlocal t
+        out = []
+        for _ in range(m):
+            fmu.setReal([vr["contact_force"]], [F])
+            fmu.doStep(t, 1e-3)
+            t += 1e-3
+            out.append(fmu.getReal([vr["rail_displacement"], vr["rail_velocity"]]))
+        return out
+    go(80e3, 200)
+    state, saved = fmu.getFMUstate(), t
+    after = go(60e3, 100)
+    fmu.setFMUstate(state)
+    t = saved
+    assert go(60e3, 100) == after
+    fmu.freeFMUstate(state)
+    fmu.terminate()
+    fmu.freeInstance()

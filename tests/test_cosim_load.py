@@ -179,7 +179,6 @@ def test_several_wheels_at_another_load_are_refused(tmp_path, capsys, command):
 def test_an_fmu_serving_one_load_only_is_refused_with_its_range(params, tmp_path):
     """A multi-port FMU (min = max = the parameter set's load) asked for another load."""
     from railtrack.errors import RailtrackError
-    from railtrack.fits import load_bogie_fit  # noqa: F401  (the stored bogie fit is needed)
     path = build_fmu(tmp_path, params.source, positions=[0.0, -2.5])
     with pytest.raises(RailtrackError, match=r"serves static_load 100000 to 100000 N, not "
                                              r"50000 N \(multi-port FMUs serve the parameter "

@@ -116,19 +116,27 @@ def test_slave_model_at_dense_loads_meets_receptance_and_equilibrium(
     assert stat.max() <= 2.5e-5, f"static deflection off by {stat.max():.2e}"
 
 
-def run(unzipped, forces, h, start=(), logging=False, set_force_first=True):
-    """Drive the FMU through fmpy: ``start`` (name, value) pairs before initialisation,
-    then the held forces; returns (outputs (n, 2), the FMU's static_deflection, order)."""
+def open_fmu(unzipped, start=(), logging=False, name="load"):
+    """An initialised FMU2Slave and its value references; ``start``: (name, value) pairs
+    set before initialisation."""
     md, folder = unzipped
     vr = {v.name: v.valueReference for v in md.modelVariables}
     fmu = FMU2Slave(guid=md.guid, unzipDirectory=folder,
-                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="load")
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
     fmu.instantiate(loggingOn=logging)
     fmu.setupExperiment(startTime=0.0)
-    for name, value in start:
-        (fmu.setString if isinstance(value, str) else fmu.setReal)([vr[name]], [value])
+    for key, value in start:
+        (fmu.setString if isinstance(value, str) else fmu.setReal)([vr[key]], [value])
     fmu.enterInitializationMode()
     fmu.exitInitializationMode()
+    return fmu, vr
+
+
+def run(unzipped, forces, h, start=(), logging=False):
+    """Drive the FMU through fmpy: ``start`` (name, value) pairs before initialisation,
+    then the held forces (None: not set); returns (outputs (n, 2), the FMU's
+    static_deflection, fit_order, [contact_force, rail_displacement] after initialisation)."""
+    fmu, vr = open_fmu(unzipped, start, logging)
     w0, = fmu.getReal([vr["static_deflection"]])
     order, = fmu.getInteger([vr["fit_order"]])
     first = fmu.getReal([vr["contact_force"], vr["rail_displacement"]])
@@ -291,15 +299,7 @@ def test_slow_ramp_follows_the_static_curve_and_the_scheduled_model(params, docs
 def test_scheduled_velocity_is_the_rate_of_the_displacement(unzipped):
     """A ramp given with its rate (contact_force_rate): rail_velocity against central
     differences of rail_displacement (the term of the moving weights is left out)."""
-    md, folder = unzipped
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    fmu = FMU2Slave(guid=md.guid, unzipDirectory=folder,
-                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="vel")
-    fmu.instantiate()
-    fmu.setupExperiment(startTime=0.0)
-    fmu.setReal([vr["load_filter_frequency"]], [2.0])
-    fmu.enterInitializationMode()
-    fmu.exitInitializationMode()
+    fmu, vr = open_fmu(unzipped, [("load_filter_frequency", 2.0)])
     h, n, slope = 1e-3, 3000, -10e3  # N/s
     out = []
     for k in range(n):
@@ -327,16 +327,8 @@ def test_scheduled_run_is_exact_for_the_taylor_cubic(params, docs, unzipped):
     rng = np.random.default_rng(3)
     U = np.column_stack([load + rng.normal(0, 2e3, n), rng.normal(0, 1e5, n),
                          rng.normal(0, 1e7, n), rng.normal(0, 1e9, n)])
-    md, folder = unzipped
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    fmu = FMU2Slave(guid=md.guid, unzipDirectory=folder,
-                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="cubic")
-    fmu.instantiate()
-    fmu.setupExperiment(startTime=0.0)
-    fmu.setString([vr["pad"]], ["soft"])
-    fmu.setReal([vr["static_load"], vr["load_filter_frequency"]], [load, fc])
-    fmu.enterInitializationMode()
-    fmu.exitInitializationMode()
+    fmu, vr = open_fmu(unzipped, [("pad", "soft"), ("static_load", load),
+                                  ("load_filter_frequency", fc)])
     cubic = [vr[k] for k in ("contact_force", "contact_force_rate", "contact_force_rate2",
                              "contact_force_rate3")]
     got = []
@@ -399,15 +391,7 @@ def test_scheduled_run_beyond_the_range_warns_once_and_holds_the_end_model(
 
 
 def test_scheduled_state_save_and_restore(unzipped):
-    md, folder = unzipped
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    fmu = FMU2Slave(guid=md.guid, unzipDirectory=folder,
-                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="st")
-    fmu.instantiate()
-    fmu.setupExperiment(startTime=0.0)
-    fmu.setReal([vr["load_filter_frequency"]], [2.0])
-    fmu.enterInitializationMode()
-    fmu.exitInitializationMode()
+    fmu, vr = open_fmu(unzipped, [("load_filter_frequency", 2.0)])
     t = 0.0
 
     def go(F, m):

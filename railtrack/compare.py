@@ -152,8 +152,8 @@ def compare_random(params, pad="medium", speed=None, window=4.0, settle=0.5, ste
                             psd=psd)
           for law in ("causal", "hysteretic")}
     meta = {"pad": pad, "speed": speed, "window": window, "settle": settle, "step": step,
-            "scheme": scheme, "seed": seed, "harmonics": int(rough.f.size), "wall_time": run.wall_time,
-            "load": load}
+            "scheme": scheme, "seed": seed, "harmonics": int(rough.f.size),
+            "wall_time": run.wall_time, "load": load}
     return Comparison(centre, td, {q: getattr(fd["causal"], q) for q in QUANTITIES},
                       {q: getattr(fd["hysteretic"], q) for q in QUANTITIES}, run, meta)
 

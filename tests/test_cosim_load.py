@@ -43,7 +43,7 @@ def band_agreement(tmp_path, capsys, fmu_spec, load):
 
 
 def test_compare_at_50_kN_matches_the_spectrum_at_50_kN(tmp_path, capsys, fmu):
-    """The same tolerance as at 100 kN (tests/test_cosim.py: 0.42 dB); measured 0.09 dB."""
+    """The same tolerance as at 100 kN (tests/test_cosim.py: 0.42 dB); measured 0.081 dB."""
     worst, doc = band_agreement(tmp_path, capsys, fmu, LOAD)
     assert doc["load"] == LOAD
     assert max(worst.values()) <= 0.42, f"largest band difference, dB: {worst}"
@@ -91,16 +91,17 @@ def test_simulate_starts_in_equilibrium_at_the_load(tmp_path, capsys, params, fm
     meta = json.loads(out.with_suffix(".json").read_text())
     assert meta["load"] == 30e3 and meta["static_load"] == 30e3
     assert data["contact_force"][0] == pytest.approx(30e3, rel=1e-12, abs=0)
-    assert abs(data["rail_displacement"][0] / w0 - 1) <= 2.5e-5
+    # measured 3.5e-13 (linear foundation at 30 kN: exact; the CSV has 12 digits)
+    assert abs(data["rail_displacement"][0] / w0 - 1) <= 2e-12
     approach = data["wheel_displacement"][0] - data["rail_displacement"][0]
-    assert approach == pytest.approx(hertz_approach(params, 30e3), rel=1e-9, abs=0)
+    assert approach == pytest.approx(hertz_approach(params, 30e3), rel=7e-11, abs=0)  # 1.4e-11
     # the mean force over the run is the load (the wheel's weight), not 100 kN
     assert abs(data["contact_force"].mean() / 30e3 - 1) < 0.01
 
 
 def test_fmu_and_in_process_track_agree_at_a_light_load_with_contact_loss(params, fmu):
     """At 20 kN a 0.4 mm flat lifts the wheel: contact is lost and regained through the FMU
-    as today; the same run on the in-process blend agrees to 1e-9 of the peak force."""
+    as today; the same run on the in-process blend agrees to rounding (2e-15 of the peak)."""
     load = 20e3
     flat = Defect("flat", 4e-4, 0.06, params.speed, 0.01, 0.46)
     runs = []
@@ -116,7 +117,7 @@ def test_fmu_and_in_process_track_agree_at_a_light_load_with_contact_loss(params
     assert a.contact_force[-1] > 0  # regained
     peak = np.abs(a.contact_force).max()
     e = np.abs(a.contact_force - b.contact_force).max() / peak
-    assert e <= 1e-9, e
+    assert e <= 1e-14, e  # measured 2.2e-15
 
 
 def test_explicit_parameter_set_load_is_todays_run(params):

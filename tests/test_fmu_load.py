@@ -179,9 +179,9 @@ def test_time_response_at_a_non_grid_load_is_the_exact_zoh_of_the_blend(
     ref, vel = np.array(ref), np.array(vel)
     dyn = got[:, 0] - w0
     e = np.max(np.abs(dyn - ref)) / np.max(np.abs(ref))
-    assert e <= 1e-10, f"displacement off by {e:.2e}"
+    assert e <= 3.5e-14, f"displacement off by {e:.2e}"  # measured 7.1e-15
     ev = np.max(np.abs(got[:, 1] - vel)) / np.max(np.abs(vel))
-    assert ev <= 1e-9, f"velocity off by {ev:.2e}"
+    assert ev <= 1.8e-14, f"velocity off by {ev:.2e}"  # measured 3.5e-15
     assert order == n
     assert main(["equilibrium", "--load", repr(load), "--pad", pad, "--json"]) == 0
 
@@ -412,3 +412,9 @@ def test_scheduled_state_save_and_restore(unzipped):
     fmu.freeFMUstate(state)
     fmu.terminate()
     fmu.freeInstance()
+
+
+def test_fmu_stays_small(fmu_path):
+    """The load grids of all three pads travel in the FMU: within the 2 MB budget."""
+    size = fmu_path.stat().st_size
+    assert size <= 2e6, f"{size / 1e6:.2f} MB"

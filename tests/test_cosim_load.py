@@ -186,3 +186,29 @@ def test_an_fmu_serving_one_load_only_is_refused_with_its_range(params, tmp_path
                                              r"set's load only\)"):
         TrackFMU(path, "medium", static_load=LOAD)
     assert math.isfinite(TrackFMU(path, "medium").static_load)
+
+
+def test_a_default_fmu_built_before_the_load_range_is_rebuilt(tmp_path, monkeypatch, params):
+    """fmu_build/RailTrack.fmu of the same parameters but from before the load grids
+    (static_load without min < max) is rebuilt, so that --load works."""
+    import re
+    import zipfile
+    import railtrack.cosim
+    path = build_fmu(tmp_path, params.source)
+    old = tmp_path / "old.fmu"
+    with zipfile.ZipFile(path) as src, zipfile.ZipFile(old, "w") as dst:
+        for item in src.infolist():
+            data = src.read(item.filename)
+            if item.filename == "modelDescription.xml":
+                data = re.sub(rb' (min|max)="[^"]*"', b"", data)
+            dst.writestr(item, data)
+    old.replace(path)
+    monkeypatch.setattr(railtrack.cosim, "DEFAULT_OUT", tmp_path)
+    assert not railtrack.cosim._serves_load_range(path)
+    assert ensure_fmu(params) == path
+    assert railtrack.cosim._serves_load_range(path)
+    track = TrackFMU(path, "medium", static_load=LOAD)
+    try:
+        assert track.static_load == LOAD
+    finally:
+        track.close()

@@ -178,6 +178,7 @@ class _Track:
         self.cb = float(self.CB[0, 0])  # N = 1: the same as a number
         self.outputs = np.vstack([C, self.CA])  # (w - w0, w' - CB ΔF) = outputs @ x
         self.w0, self.static_load, self.positions = w0, static_load, positions
+        self.w00 = float(w0[0])  # N = 1: a Python float (the outputs stay plain floats)
         self.band, self.order, self.damping = band, order, damping
         self._lam, self._V, self._Vinv = lam, V, Vinv
         self._VinvB = Vinv @ B
@@ -323,7 +324,7 @@ class _LoadGrid:
             base = self.model(j + int(lam))
             track = base.__class__.__new__(base.__class__)
             track.__dict__.update(base.__dict__)
-            track.w0, track.static_load = np.array([w0]), float(F)
+            track.w0, track.w00, track.static_load = np.array([w0]), float(w0), float(F)
         else:
             track = _Track.parallel(self.model(j), self.model(j + 1), lam, F, w0)
         if len(self._blends) >= BLEND_CACHE:
@@ -629,7 +630,7 @@ class RailTrack(Fmi2Slave):
             self._x = x
             y, yd = track.outputs.dot(x).tolist()
             dF_end = dF + h * (u[1] + h * (u[2] / 2 + h * u[3] / 6))  # the cubic at t0 + h
-            self._out = [track.w0[0] + y, yd + track.cb * dF_end]
+            self._out = [track.w00 + y, yd + track.cb * dF_end]
         else:
             U = np.reshape(u, (4, N))
             U[0] -= F0

@@ -63,9 +63,8 @@ def test_compare_and_spectrum_differ_between_loads(tmp_path, capsys, fmu):
     assert diff > 2.0, diff
 
 
-@pytest.mark.xfail(strict=False, reason="native load support lands with branch issue-11c")
 def test_compare_at_50_kN_through_the_native_fmu(tmp_path, capsys, params):
-    """As above through whatever native FMU the builder produces."""
+    """As above through the native FMU (FMI 2.0, C)."""
     from railtrack.fmu import build_fmus
     path = build_fmus(tmp_path / "native", params.source, kinds=("native",))["native"]
     worst, _ = band_agreement(tmp_path, capsys, path, LOAD)

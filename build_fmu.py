@@ -10,7 +10,7 @@ import argparse
 import sys
 
 from railtrack.errors import RailtrackError
-from railtrack.fmu import DEFAULT_OUT, build_fmus
+from railtrack.fmu.build import DEFAULT_OUT, build_fmus
 
 
 def main(argv=None):
@@ -25,7 +25,7 @@ def main(argv=None):
     try:
         x = None
         if args.wheels is not None or args.spacing is not None or args.positions is not None:
-            from railtrack.multiwheel import wheel_positions
+            from railtrack.frequency.multiwheel import wheel_positions
             x = wheel_positions(args.wheels, args.spacing, None if args.positions is None
                                 else args.positions.split(","))
         for path in build_fmus(args.out, args.params,

@@ -8,13 +8,13 @@ in-process model (numpy), and the midpoint scheme at its own 1 % step.
 """
 import tempfile
 
-from railtrack import stepmap
-from railtrack.cosim import InProcessTrack, TrackFMU, ensure_fmu, simulate
-from railtrack.excitation import harmonic_roughness
-from railtrack.fits import load_fit, model_of
-from railtrack.fmu import build_fmu
-from railtrack.hertz import contact_stiffness
-from railtrack.track import load_parameters
+from railtrack.timedomain import stepmap
+from railtrack.timedomain.cosim import InProcessTrack, TrackFMU, ensure_fmu, simulate
+from railtrack.timedomain.excitation import harmonic_roughness
+from railtrack.statespace.fits import load_fit, model_of
+from railtrack.fmu.build import build_fmu
+from railtrack.track.hertz import contact_stiffness
+from railtrack.track.parameters import load_parameters
 
 DURATION = 1.0
 
@@ -60,7 +60,7 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         kinds = {"python": ensure_fmu(p, build_fmu(tmp))}
         try:
-            from railtrack.fmu import build_fmus
+            from railtrack.fmu.build import build_fmus
             kinds["native"] = build_fmus(tmp, p.source, kinds=("native",))["native"]
         except ImportError:
             print("(native FMU not available in this build)")

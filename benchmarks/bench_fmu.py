@@ -18,7 +18,7 @@ what differs is what the loop calls):
                     the argtypes fmpy set), arrays made once, statuses checked in the loop
   dll, no convert   the same library functions as fresh ctypes objects without argtypes,
                     every argument already a ctypes object (nothing converted), checked
-  FastFMI2.step     railtrack.fmicall.FastFMI2: the previous variant behind a method
+  FastFMI2.step     railtrack.fmu.fmicall.FastFMI2: the previous variant behind a method
                     (``step(t, h, [x]) -> [w]``), what the co-simulation harness uses
 
 Also the native FMU at a static load between grid loads (55 kN: the blend of two fits) and
@@ -40,12 +40,12 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
 
-from railtrack.fits import load_fit, model_of
-from railtrack.fmicall import FastFMI2
-from railtrack.fmu import build_fmus
-from railtrack.native import fmi_header_dir
-from railtrack.statespace import zoh
-from railtrack.track import load_parameters
+from railtrack.statespace.fits import load_fit, model_of
+from railtrack.fmu.fmicall import FastFMI2
+from railtrack.fmu.build import build_fmus
+from railtrack.fmu.native import fmi_header_dir
+from railtrack.statespace.siso import zoh
+from railtrack.track.parameters import load_parameters
 
 N = 20_000
 REPEAT = 7

@@ -11,8 +11,8 @@ right-hand sides (the unavoidable linear algebra).
 import numpy as np
 
 from bench_receptance import best_of  # this folder is on sys.path when run as a script
-from railtrack.multiwheel import bogie_equilibrium_of, bogie_receptance
-from railtrack.track import load_parameters
+from railtrack.frequency.multiwheel import bogie_equilibrium_of, bogie_receptance
+from railtrack.track.parameters import load_parameters
 
 
 def main():

@@ -10,9 +10,9 @@ import time
 
 import numpy as np
 
-from railtrack.equilibrium import equilibrium_of
-from railtrack.receptance import rail_receptance
-from railtrack.track import load_parameters
+from railtrack.track.equilibrium import equilibrium_of
+from railtrack.frequency.receptance import rail_receptance
+from railtrack.track.parameters import load_parameters
 
 
 def best_of(fn, repeat):

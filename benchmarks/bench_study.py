@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 
 from railtrack.study import StudySettings, run_study
-from railtrack.track import load_parameters
+from railtrack.track.parameters import load_parameters
 
 
 def rate(params, n, workers, folder):

@@ -2,7 +2,7 @@
 
 Relaxed vector fitting with shared poles (the pole-identification step stacks, per load,
 the rows of the QR factor that involve only the common σ residues), then residues per
-grid load by least squares with the weights of :func:`railtrack.statespace.fit_receptance`.
+grid load by least squares with the weights of :func:`railtrack.statespace.siso.fit_receptance`.
 With common poles a blend of two loads is one model of the same order (only ``C``
 changes), and a load-scheduled model runs a single state vector. Reported per order:
 the max relative error over 6–700 Hz at the grid loads and, for the blend of residues,
@@ -15,10 +15,10 @@ import sys
 
 import numpy as np
 
-from railtrack.loadfits import LoadFits, _equilibrium, read_load_fits
-from railtrack.receptance import rail_receptance
-from railtrack.statespace import _basis, _model, _ri, _split, _stable, passivity
-from railtrack.track import load_parameters
+from railtrack.statespace.loadfits import LoadFits, _equilibrium, read_load_fits
+from railtrack.frequency.receptance import rail_receptance
+from railtrack.statespace.siso import _basis, _model, _ri, _split, _stable, passivity
+from railtrack.track.parameters import load_parameters
 
 F_FIT = np.concatenate([[1e-3], np.geomspace(1, 5000, 500)])
 F_EVAL = np.geomspace(6, 700, 600)

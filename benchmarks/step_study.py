@@ -1,6 +1,6 @@
 """Step-size study of every coupling scheme: error of the steady-state contact-force phasor
 (amplitude and phase) under 1 µm harmonic roughness against the FRF of the fitted model, by
-simulation, and each scheme's limits from its linearised step map (railtrack.stepmap),
+simulation, and each scheme's limits from its linearised step map (railtrack.timedomain.stepmap),
 checked by simulation at the limit.
 
 The in-process track is used: it equals the FMU to 1e-12 (tests/test_cosim.py). Runs past
@@ -10,13 +10,13 @@ a scheme's stability limit are made with the guard off and reported as "diverges
 """
 import numpy as np
 
-from railtrack import stepmap
-from railtrack.cosim import InProcessTrack, simulate
-from railtrack.excitation import harmonic_roughness
-from railtrack.fits import load_fit, model_of
-from railtrack.hertz import contact_stiffness
-from railtrack.interaction import wheel_rail_frfs
-from railtrack.track import load_parameters
+from railtrack.timedomain import stepmap
+from railtrack.timedomain.cosim import InProcessTrack, simulate
+from railtrack.timedomain.excitation import harmonic_roughness
+from railtrack.statespace.fits import load_fit, model_of
+from railtrack.track.hertz import contact_stiffness
+from railtrack.frequency.interaction import wheel_rail_frfs
+from railtrack.track.parameters import load_parameters
 
 FREQS = (100.0, 400.0, 630.0)
 STEPS = (1e-3, 4e-4, 2e-4, 1e-4, 5e-5, 2e-5, 1e-5)

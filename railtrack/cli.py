@@ -117,7 +117,7 @@ def frequency_grid(args):
 
 
 def _params(args):
-    from .track import load_parameters
+    from .track.parameters import load_parameters
     return load_parameters(args.params)
 
 
@@ -139,7 +139,7 @@ def cmd_characteristics(args):
 
 
 def cmd_equilibrium(args):
-    from .equilibrium import equilibrium_of
+    from .track.equilibrium import equilibrium_of
     integer("--profile", args.profile, 0, MAX_PROFILE, "points of the printed w(x)")
     if args.profile:
         positive("--x-max", args.x_max, "m")
@@ -162,7 +162,7 @@ def cmd_equilibrium(args):
 
 
 def cmd_receptance(args):
-    from .receptance import rail_receptance
+    from .frequency.receptance import rail_receptance
     p = _params(args)
     law = "undamped" if args.undamped else args.damping
     r = rail_receptance(p, args.pad, frequency_grid(args), law, homogeneous=args.homogeneous,
@@ -180,7 +180,7 @@ def cmd_receptance(args):
 
 
 def cmd_frf(args):
-    from .interaction import track_frfs
+    from .frequency.interaction import track_frfs
     p = _params(args)
     h = track_frfs(p, args.pad, frequency_grid(args), args.damping, load=args.load)
     doc = {"f": h.f.tolist(), "contact_force": cplx(h.contact_force),
@@ -205,7 +205,7 @@ def _speed(args, p):
 
 
 def cmd_spectrum(args):
-    from .spectra import LEVEL_UNITS, UNITS, band_spectra
+    from .frequency.spectra import LEVEL_UNITS, UNITS, band_spectra
     p = _params(args)
     speed = _speed(args, p)
     psd, rdoc = _psd(args, p)
@@ -230,9 +230,9 @@ def cmd_spectrum(args):
 
 
 def cmd_calibrate(args):
-    from .calibration import calibrate, targets, write_calibration
+    from .frequency.calibration import calibrate, targets, write_calibration
     from .resources import check_writable
-    from .track import DEFAULT_PARAMS, load_parameters
+    from .track.parameters import DEFAULT_PARAMS, load_parameters
     # the targets need no causal laws, and --write makes the stored ones stale
     p = load_parameters(args.params, causal=False)
     if args.write:  # the file is rewritten in place: its folder must take the new one
@@ -253,9 +253,9 @@ def cmd_calibrate(args):
 
 
 def cmd_calibrate_causal(args):
-    from .causal import calibrate_all, check_causal_output, write_causal
+    from .frequency.causal import calibrate_all, check_causal_output, write_causal
     from .resources import check_writable
-    from .track import load_parameters
+    from .track.parameters import load_parameters
     # the causal file being replaced may be stale: read the set without it
     p = load_parameters(args.params, causal=False)
     if args.write:
@@ -270,9 +270,9 @@ def cmd_calibrate_causal(args):
 
 
 def cmd_fit(args):
-    from .fits import check_fit_outputs, fit_document, fits_dir, load_fit, make_fit, write_fit
+    from .statespace.fits import check_fit_outputs, fit_document, fits_dir, load_fit, make_fit, write_fit
     from .resources import check_writable
-    from .track import PAD_NAMES
+    from .track.parameters import PAD_NAMES
     p = _params(args)
     if not args.all and not args.pad:
         raise ParameterError("fit: give --pad soft|medium|stiff or --all")
@@ -280,7 +280,7 @@ def cmd_fit(args):
         check_writable(fits_dir(p), "fit folder")
     pads = PAD_NAMES if args.all else (args.pad,)
     from .errors import StaleFitError
-    from .loadfits import (check_load_fits_outputs, load_fit_document, make_load_fits,
+    from .statespace.loadfits import (check_load_fits_outputs, load_fit_document, make_load_fits,
                            read_load_fits, write_load_fits)
     if args.write:
         check_fit_outputs(p, pads)
@@ -304,7 +304,7 @@ def cmd_fit(args):
             except StaleFitError:
                 pass  # reported as absent; 'fit --all --write' makes them
     if args.all and args.write:  # the stored multi-wheel fits depend on the same inputs
-        from .fits import bogie_fit_document, make_bogie_fit, stored_bogie_layouts, \
+        from .statespace.fits import bogie_fit_document, make_bogie_fit, stored_bogie_layouts, \
             write_bogie_fit
         for x in stored_bogie_layouts(p):
             bfit, beq = make_bogie_fit(p, x)
@@ -344,7 +344,7 @@ def _progress_bar(args, total, desc):
 def _psd(args, p):
     """Roughness PSD of ``--roughness-spectrum NAME`` / ``--roughness-levels FILE`` (default:
     the parameter set's), and its JSON description (``roughness_source``)."""
-    from .roughness import describe, named_spectrum, read_levels_csv
+    from .frequency.roughness import describe, named_spectrum, read_levels_csv
     name = getattr(args, "roughness_spectrum", None)
     levels = getattr(args, "roughness_levels", None)
     if levels is not None:
@@ -360,9 +360,9 @@ def _psd(args, p):
 def _roughness(args, p, speed, step=None):
     """Roughness source of ``simulate`` and its ``roughness_source`` description; random
     roughness is periodic over the simulated time on the step grid (``step``, when known)."""
-    from .excitation import (PROFILE_F_TOP, Defect, harmonic_roughness, profile_roughness,
+    from .timedomain.excitation import (PROFILE_F_TOP, Defect, harmonic_roughness, profile_roughness,
                              random_roughness, wheel_flat_depth)
-    from .roughness import read_profile_csv
+    from .frequency.roughness import read_profile_csv
     if args.roughness_profile is not None:
         if args.roughness not in (None, "profile"):
             raise ParameterError(f"--roughness-profile goes with --roughness profile (or no "
@@ -437,7 +437,7 @@ def _write_atomic(path, write, *more):
 
 def cmd_simulate(args):
     from pathlib import Path
-    from .cosim import InProcessTrack, TrackFMU, check_step, resolve_fmu, served_load, simulate
+    from .timedomain.cosim import InProcessTrack, TrackFMU, check_step, resolve_fmu, served_load, simulate
     p = _params(args)
     load = served_load(p, args.pad, args.load)  # before anything is built or written
     speed = _speed(args, p)
@@ -511,8 +511,8 @@ def emit_run(args, out, cols, meta, run, info, **extra):
 def _compare(args, out, fmu=None, plots=True):
     """Run a comparison, write its plots and JSON table into ``out``; returns (cmp, doc)."""
     from pathlib import Path
-    from .compare import compare_random
-    from .cosim import served_load
+    from .timedomain.compare import compare_random
+    from .timedomain.cosim import served_load
     from .plots import plot_comparison, plot_time_series
     p = _params(args)
     load = served_load(p, args.pad, getattr(args, "load", None))  # before anything is made
@@ -568,8 +568,8 @@ def cmd_compare(args):
 def _kinds_for_demo(args, folder):
     """FMUs the demo runs: ``{kind: path}``, the PythonFMU always, the native one when this
     build has it (``--fmu PATH`` adds that file)."""
-    from . import fmu as fmu_module
-    from .cosim import ensure_fmu
+    from .fmu import build as fmu_module
+    from .timedomain.cosim import ensure_fmu
     kinds = {"python": fmu_module.build_fmu(folder, args.params)}
     try:
         build_fmus = fmu_module.build_fmus
@@ -650,7 +650,7 @@ def cmd_study(args):
     import os
     from pathlib import Path
     from .plots import plot_study
-    from .spectra import QUANTITIES
+    from .frequency.spectra import QUANTITIES
     from .study import (MAX_SAMPLES, MAX_WORKERS, StudySettings, check_load_range,
                         check_outputs, check_workers, results_digest, run_study, summarise)
     integer("--samples", args.samples, 1, MAX_SAMPLES, "the table is read whole on resume")
@@ -666,7 +666,7 @@ def cmd_study(args):
     if args.tradeoff:
         runs += [(w, out.with_name(f"{out.stem}_w{w:.2f}.csv")) for w in (1.0, 0.75, 0.5, 0.25)
                  if w != args.width]
-    from .roughness import spec_of
+    from .frequency.roughness import spec_of
     psd, rdoc = _psd(args, p)
     # the default stays None so that tables made before the roughness options still resume
     rspec = None if rdoc["name"] == "parameter-set" else spec_of(psd)
@@ -732,7 +732,7 @@ def cmd_study(args):
 def cmd_figures(args):
     from .plots import paper_figures
     import dataclasses
-    from .roughness import spec_of
+    from .frequency.roughness import spec_of
     check_folder(args.out, "--out")
     p = _params(args)
     psd, rdoc = _psd(args, p)
@@ -747,7 +747,7 @@ def cmd_figures(args):
 
 def _coupling_options(c, step_help):
     """``--step --scheme --tolerance --fmu`` of simulate, compare and demo."""
-    from .stepmap import SCHEMES
+    from .timedomain.stepmap import SCHEMES
     c.add_argument("--step", type=float, help=f"communication step, s ({step_help})")
     c.add_argument("--scheme", choices=SCHEMES, default=SCHEMES[0],
                    help="coupling: hermite (default; implicit, stable up to about 2e-2 s), "
@@ -765,7 +765,7 @@ def add_load_option(c):
 
 
 def _roughness_psd_options(c, what=""):
-    from .roughness import NAMED_SPECTRA
+    from .frequency.roughness import NAMED_SPECTRA
     g = c.add_mutually_exclusive_group()
     g.add_argument("--roughness-spectrum", metavar="NAME",
                    choices=("parameter-set", *NAMED_SPECTRA),
@@ -779,7 +779,7 @@ def _roughness_psd_options(c, what=""):
 
 def build_parser():
     from . import cli_wheels
-    from .damping import LAWS
+    from .track.damping import LAWS
     parser = _Parser(prog="railtrack", description=__doc__.split("\n")[0],
                      epilog=CONVENTIONS)
     parser.add_argument("--version", action="version", version=f"railtrack {__version__}")
@@ -948,7 +948,7 @@ def _check_extras(args):
 
 
 def cmd_build_fmu(args):
-    from .fmu import DEFAULT_OUT, build_fmus
+    from .fmu.build import DEFAULT_OUT, build_fmus
     built = build_fmus(args.out or DEFAULT_OUT, args.params)
     emit(args, {k: str(v) for k, v in built.items()}, "\n".join(map(str, built.values())))
 

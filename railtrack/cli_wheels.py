@@ -9,7 +9,7 @@ import numpy as np
 
 from .cli import _params, _psd, _speed, cplx, emit, frequency_grid
 from .errors import ParameterError, require
-from .multiwheel import wheel_positions
+from .frequency.multiwheel import wheel_positions
 
 __all__ = ["add_wheel_options", "positions_of"]
 
@@ -65,8 +65,8 @@ def _wheels_doc(args, x):
 
 
 def equilibrium(args, x):
-    from .equilibrium import equilibrium_of
-    from .multiwheel import bogie_equilibrium_of
+    from .track.equilibrium import equilibrium_of
+    from .frequency.multiwheel import bogie_equilibrium_of
     p = _params(args)
     eq = bogie_equilibrium_of(p, args.pad, x, args.load)
     law = eq.law
@@ -99,7 +99,7 @@ def _edge(v, infinite):
 
 
 def receptance(args, x):
-    from .multiwheel import bogie_receptance
+    from .frequency.multiwheel import bogie_receptance
     p = _params(args)
     law = "undamped" if args.undamped else args.damping
     r = bogie_receptance(p, args.pad, frequency_grid(args), x, law, args.homogeneous,
@@ -120,7 +120,7 @@ def receptance(args, x):
 
 
 def frf(args, x):
-    from .bogie import bogie_frfs
+    from .frequency.bogie import bogie_frfs
     p = _params(args)
     speed = _speed(args, p)
     h = bogie_frfs(p, args.pad, frequency_grid(args), x, args.damping, args.load, speed_ms=speed)
@@ -140,8 +140,8 @@ def frf(args, x):
 
 
 def spectrum(args, x):
-    from .bogie import bogie_band_spectra
-    from .spectra import QUANTITIES, level_db, nominal_band
+    from .frequency.bogie import bogie_band_spectra
+    from .frequency.spectra import QUANTITIES, level_db, nominal_band
     p = _params(args)
     speed = _speed(args, p)
     psd, rdoc = _psd(args, p)
@@ -168,10 +168,10 @@ def fit(args, x):
     """``fit --wheels N --spacing S``: the MIMO fit of the causal receptance matrix
     (``--write``: refit and store ``models/fits/bogie_<layout>.json``; ``--refit``: refit
     without writing; else the stored fit, checked for staleness)."""
-    from .fits import (BOGIE_PAD, bogie_fit_document, bogie_fit_path, load_bogie_fit,
+    from .statespace.fits import (BOGIE_PAD, bogie_fit_document, bogie_fit_path, load_bogie_fit,
                        make_bogie_fit, write_bogie_fit)
     from .outputs import check_file
-    from .fits import is_fit_file
+    from .statespace.fits import is_fit_file
     p = _params(args)
     require(args.pad in (None, BOGIE_PAD) and not args.all,
             f"fit with several wheels: the fit is made for pad {BOGIE_PAD} only (--pad "
@@ -197,7 +197,7 @@ def fit(args, x):
 
 def build_fmu(args, x):
     """``build-fmu --wheels N --spacing S``: the multi-port FMUs of that layout."""
-    from .fmu import build_fmus
+    from .fmu.build import build_fmus
     built = build_fmus(args.out, args.params, positions=x if x.size > 1 else None)
     emit(args, {k: str(v) for k, v in built.items()}, "\n".join(map(str, built.values())))
 
@@ -210,8 +210,8 @@ def simulate(args, x):
 
     from .cli import (MARKER, _chosen_step, _is_sidecar, _progress_bar, _roughness, _steps,
                       check_file, emit_run, log)
-    from .cosim import TrackFMU
-    from .cosim_wheels import check_step_wheels, resolve_bogie_fmu, simulate_wheels
+    from .timedomain.cosim import TrackFMU
+    from .timedomain.cosim_wheels import check_step_wheels, resolve_bogie_fmu, simulate_wheels
     if x.size == 1:
         from .cli import cmd_simulate
         return cmd_simulate(args)
@@ -264,8 +264,8 @@ def compare(args, x):
     """``compare --wheels N --spacing S``: per-wheel band rms, time domain (multi-port FMU)
     against the coupled frequency domain; JSON/text table per wheel (no plots)."""
     from .cli import _psd, _seed, cmd_compare, log
-    from .compare import compare_random_wheels
-    from .spectra import QUANTITIES, band_ratio_db, nominal_band
+    from .timedomain.compare import compare_random_wheels
+    from .frequency.spectra import QUANTITIES, band_ratio_db, nominal_band
     if x.size == 1:
         return cmd_compare(args)
     require(args.scheme in (None, "hermite"), f"--scheme {args.scheme}: several wheels are "

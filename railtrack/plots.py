@@ -2,7 +2,7 @@
 
 Every figure is made for one journal column: 85 mm wide, its height set in mm, no text
 below 7 pt (:data:`STYLE`), so it can be printed at 100 % without shrinking. Band spectra
-are levels in dB re the ISO 1683 references (:func:`railtrack.spectra.level_db`) against
+are levels in dB re the ISO 1683 references (:func:`railtrack.frequency.spectra.level_db`) against
 the nominal IEC 61260-1 band labels; the pads are told apart by colour, line style and
 marker, and by panels of their difference to the medium pad; receptances and FRFs carry a
 phase panel. Each figure states its damping law, pads, speed and load. The format follows
@@ -13,12 +13,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .equilibrium import equilibrium_of, solve_equilibrium
-from .equivalent import series_deflection
+from .track.equilibrium import equilibrium_of, solve_equilibrium
+from .track.equivalent import series_deflection
 from .errors import ParameterError
-from .interaction import track_frfs
-from .receptance import rail_receptance
-from .spectra import (LEVEL_REFERENCES, QUANTITIES, band_ratio_db, band_spectra, level_db,
+from .frequency.interaction import track_frfs
+from .frequency.receptance import rail_receptance
+from .frequency.spectra import (LEVEL_REFERENCES, QUANTITIES, band_ratio_db, band_spectra, level_db,
                       nominal_band, third_octave_bands)
 
 __all__ = ["paper_figures", "figure_builders", "style", "new_figure", "save", "band_axis",
@@ -536,10 +536,10 @@ def plot_study(summary, path, tradeoff=None, caption=""):
 
 
 def plot_slow_load(p, pad, fits, path, h=1e-3):
-    """Rail displacement of the load-scheduled track (:mod:`railtrack.scheduled`) under a
+    """Rail displacement of the load-scheduled track (:mod:`railtrack.statespace.scheduled`) under a
     slow load ramp (100 → 30 kN over 8 s) against the static curve ``w0(F(t))`` of the
     equilibrium solver, and their relative difference."""
-    from .scheduled import FILTER_HZ, simulate_scheduled
+    from .statespace.scheduled import FILTER_HZ, simulate_scheduled
     t = np.arange(int(round(9.5 / h))) * h
     F = np.interp(t, [0.0, 0.5, 8.5, 9.5], [100e3, 100e3, 30e3, 30e3])
     te, w, fbar = simulate_scheduled(fits, F, h)

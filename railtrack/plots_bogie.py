@@ -1,9 +1,9 @@
 """Figure of what the other wheels of a bogie change, per 1/3-octave band (PNG, PDF, SVG)."""
 import numpy as np
 
-from .bogie import level_changes
+from .frequency.bogie import level_changes
 from .plots import _caption, band_axis, new_figure, save, style
-from .spectra import QUANTITIES
+from .frequency.spectra import QUANTITIES
 
 __all__ = ["plot_bogie_levels"]
 

@@ -2,7 +2,7 @@
 
 Sampling model. A manufactured pad lies between the soft and stiff limit curves:
 ``u(Q) = u_soft + θ(Q) (u_stiff - u_soft)`` with ``θ`` drifting smoothly from ``t_lo``
-at no load to ``t_hi`` at high load (:class:`~railtrack.characteristics.MixedPad`), so
+at no load to ``t_hi`` at high load (:class:`~railtrack.track.characteristics.MixedPad`), so
 the elastic and the rigid part of the pad vary independently. For a band narrowed to a
 fraction ``width`` of its full width about the medium pad,
 ``t = 1/2 + width (U - 1/2)`` with ``U`` uniform on [0, 1], one ``U`` for each of
@@ -37,12 +37,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .characteristics import MixedPad
-from .equilibrium import solve_equilibrium
+from .track.characteristics import MixedPad
+from .track.equilibrium import solve_equilibrium
 from .errors import ParameterError, RailtrackError, integer, require
 from .outputs import MARKER, check_file, is_marked_json, marked, write_atomic, write_json
-from .roughness import psd_from_spec
-from .spectra import (QUANTITIES, band_levels, band_spectra, level_name, nominal_band,
+from .frequency.roughness import psd_from_spec
+from .frequency.spectra import (QUANTITIES, band_levels, band_spectra, level_name, nominal_band,
                       third_octave_bands)
 from .units import resolve_speed
 
@@ -153,7 +153,7 @@ def check_load_range(params, settings):
     for pad in pads:
         v = params.variant(pad)
         if solve_equilibrium(v.law, params.EI, hi).w0 > v.w_limit:
-            from .loadfits import load_limit
+            from .statespace.loadfits import load_limit
             limit, worst = min((load_limit(params, p), k) for k, p in enumerate(pads))
             raise ParameterError(
                 _limit_message(params, pads[worst], hi, f"the pad at {pads[worst].name}", limit)
@@ -170,7 +170,7 @@ def evaluate(params, settings, i):
     if load is not None:  # every drawn pad valid up to HI (w0 grows with the load)
         hi = settings.load_range[1]
         if solve_equilibrium(variant.law, params.EI, hi).w0 > variant.w_limit:
-            from .loadfits import load_limit
+            from .statespace.loadfits import load_limit
             raise ParameterError(
                 _limit_message(params, pad, hi, f"sample {i}'s pad (t_lo {t_lo:.6g}, "
                                f"t_hi {t_hi:.6g})", load_limit(params, pad))

@@ -14,7 +14,7 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-from railtrack.track import load_parameters  # noqa: E402
+from railtrack.track.parameters import load_parameters  # noqa: E402
 
 
 @pytest.fixture(scope="session")

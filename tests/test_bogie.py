@@ -10,14 +10,14 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from railtrack.bogie import bogie_band_spectra, bogie_frfs, level_changes
+from railtrack.frequency.bogie import bogie_band_spectra, bogie_frfs, level_changes
 from railtrack.cli import main
-from railtrack.hertz import contact_stiffness
-from railtrack.interaction import track_frfs
-from railtrack.multiwheel import bogie_equilibrium_of, bogie_receptance
-from railtrack.receptance import rail_receptance
-from railtrack.roughness import psd_from_spec, temporal_psd
-from railtrack.spectra import QUANTITIES, band_spectra, level_db, third_octave_bands
+from railtrack.track.hertz import contact_stiffness
+from railtrack.frequency.interaction import track_frfs
+from railtrack.frequency.multiwheel import bogie_equilibrium_of, bogie_receptance
+from railtrack.frequency.receptance import rail_receptance
+from railtrack.frequency.roughness import psd_from_spec, temporal_psd
+from railtrack.frequency.spectra import QUANTITIES, band_spectra, level_db, third_octave_bands
 
 BOGIE = np.array([0.0, -2.5])
 THREE = np.array([0.0, -1.8, -4.4])

@@ -1,7 +1,7 @@
 """The reconstructed parameter set reaches the paper's published results.
 
 The paper's numbers and the calibration's tolerances are written here (not read from
-railtrack.calibration); the quantities are computed by the test's own references where
+railtrack.frequency.calibration); the quantities are computed by the test's own references where
 one exists (reference.trilinear for the fits and the equivalent law, the finite-difference
 beam for w0), else by the library functions that other tests check independently.
 Paper: Mazilu, Dumitriu, Răcănel, Materials 16(4) 1531 (2023); docs/model.md sections
@@ -14,12 +14,12 @@ import shutil
 import numpy as np
 import pytest
 
-from railtrack.causal import band_differences
-from railtrack.equilibrium import equilibrium_of
+from railtrack.frequency.causal import band_differences
+from railtrack.track.equilibrium import equilibrium_of
 from railtrack.errors import ParameterError
-from railtrack.interaction import track_frfs
-from railtrack.receptance import rail_receptance
-from railtrack.track import load_parameters
+from railtrack.frequency.interaction import track_frfs
+from railtrack.frequency.receptance import rail_receptance
+from railtrack.track.parameters import load_parameters
 import reference as R
 
 P = R.read_toml()
@@ -46,7 +46,7 @@ def test_paper_values_are_used_verbatim(params):
     assert P["fit"]["q_max"] == 50e3
     assert (params.d, params.sleeper_mass, params.load, params.q_max) == (0.577, 268.0, 1e5, 50e3)
     assert abs(params.speed / (160 / 3.6) - 1) <= 1e-15
-    from railtrack.calibration import PAPER  # the calibration code aims at the same numbers
+    from railtrack.frequency.calibration import PAPER  # the calibration code aims at the same numbers
     assert (PAPER["k1r_medium"], PAPER["k2r_medium"], PAPER["w0"], PAPER["max_rms_error"],
             PAPER["resonance_hz"]) == (PAPER_K1R_MEDIUM, PAPER_K2R_MEDIUM, PAPER_W0,
                                        PAPER_MAX_RMS, PAPER_RESONANCE)

@@ -9,9 +9,9 @@ import pytest
 from hypothesis import given, settings, strategies as st
 from scipy.optimize import brentq, minimize
 
-from railtrack.characteristics import (HertzBallast, MixedPad, PadCurve,
+from railtrack.track.characteristics import (HertzBallast, MixedPad, PadCurve,
                                        fit_bilinear, sample_curve)
-from railtrack.equivalent import applicability_limit
+from railtrack.track.equivalent import applicability_limit
 from railtrack.errors import ParameterError
 import reference as R
 from reference import max_rel

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from railtrack.cli import main
-from railtrack.equilibrium import equilibrium_of
-from railtrack.receptance import rail_receptance
-from railtrack.spectra import band_spectra
+from railtrack.track.equilibrium import equilibrium_of
+from railtrack.frequency.receptance import rail_receptance
+from railtrack.frequency.spectra import band_spectra
 import reference as R
 from reference import foundation, max_rel, transfer_matrix_receptance
 

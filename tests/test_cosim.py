@@ -10,18 +10,18 @@ import zipfile
 import numpy as np
 import pytest
 
-from railtrack import stepmap
+from railtrack.timedomain import stepmap
 from railtrack.cli import main
-from railtrack.compare import compare_random, window_band_rms
-from railtrack.cosim import InProcessTrack, TrackFMU, ensure_fmu, resolve_fmu, simulate
+from railtrack.timedomain.compare import compare_random, window_band_rms
+from railtrack.timedomain.cosim import InProcessTrack, TrackFMU, ensure_fmu, resolve_fmu, simulate
 from railtrack.errors import ParameterError, RailtrackError
-from railtrack.excitation import Defect, harmonic_roughness, random_roughness
-from railtrack.fits import load_fit, model_of
-from railtrack.fmu import build_fmu
-from railtrack.hertz import contact_stiffness
-from railtrack.interaction import track_frfs, wheel_rail_frfs
-from railtrack.roughness import psd_from_spec
-from railtrack.spectra import third_octave_bands
+from railtrack.timedomain.excitation import Defect, harmonic_roughness, random_roughness
+from railtrack.statespace.fits import load_fit, model_of
+from railtrack.fmu.build import build_fmu
+from railtrack.track.hertz import contact_stiffness
+from railtrack.frequency.interaction import track_frfs, wheel_rail_frfs
+from railtrack.frequency.roughness import psd_from_spec
+from railtrack.frequency.spectra import third_octave_bands
 
 H_HOST = 1e-4  # the host's communication step the checks are made at
 
@@ -238,8 +238,8 @@ def test_random_roughness_has_the_psd_band_levels(params):
     h = 1e-5
     x = r.sample(np.arange(int(4.0 / h)) * h)
     c, lo, hi = third_octave_bands(31.5, 630)
-    from railtrack.roughness import temporal_psd
-    from railtrack.spectra import band_rms
+    from railtrack.frequency.roughness import temporal_psd
+    from railtrack.frequency.spectra import band_rms
     expect = band_rms(lambda om: temporal_psd(psd, om, params.speed), lo, hi)
     assert np.allclose(window_band_rms(x, h, lo, hi), expect, rtol=0.02, atol=0)
     # seeded: same seed, same series; direct sum equals the FFT path
@@ -313,7 +313,7 @@ def test_simulate_cli_writes_csv_and_sidecar(tmp_path, capsys, fmu):
 
 
 def load_parameters():
-    from railtrack.track import load_parameters as lp
+    from railtrack.track.parameters import load_parameters as lp
     return lp()
 
 
@@ -453,20 +453,20 @@ def test_fmu_path_that_does_not_exist_is_built_alone(params, tmp_path):
 
 
 def test_native_kind_or_a_clear_error(params, monkeypatch, tmp_path):
-    import railtrack.fmu as fmu_module
+    import railtrack.fmu.build as fmu_module
     if hasattr(fmu_module, "build_fmus"):
         path = resolve_fmu(params, "native")
         assert path.name == "RailTrackNative.fmu"
     monkeypatch.delattr(fmu_module, "build_fmus", raising=False)
-    monkeypatch.setattr("railtrack.cosim.DEFAULT_OUT", tmp_path / "no_native_here")
+    monkeypatch.setattr("railtrack.timedomain.cosim.DEFAULT_OUT", tmp_path / "no_native_here")
     with pytest.raises(RailtrackError, match="^native FMUs not available in this build$"):
         resolve_fmu(params, "native")
 
 
 def test_simulate_cli_native_without_native_fmus(tmp_path, capsys, monkeypatch):
-    import railtrack.fmu as fmu_module
+    import railtrack.fmu.build as fmu_module
     monkeypatch.delattr(fmu_module, "build_fmus", raising=False)
-    monkeypatch.setattr("railtrack.cosim.DEFAULT_OUT", tmp_path / "empty")
+    monkeypatch.setattr("railtrack.timedomain.cosim.DEFAULT_OUT", tmp_path / "empty")
     out = tmp_path / "r.csv"
     code = main(["simulate", "--pad", "medium", "--roughness", "harmonic", "--frequency", "50",
                  "--duration", "0.01", "--step", "1e-4", "--out", str(out), "--fmu", "native"])
@@ -527,7 +527,7 @@ def test_demo_is_the_main_job(tmp_path, capsys):
 
 def test_fmu_path_to_an_fmi3_fmu_is_a_clear_error(params, tmp_path, capsys):
     # review: an FMI 3.0 FMU of ours was opened as FMI 2.0 and ended in fmpy's traceback
-    from railtrack.fmu import build_fmus
+    from railtrack.fmu.build import build_fmus
     path = build_fmus(tmp_path, params.source, kinds=("native3",))["native3"]
     before = path.read_bytes()
     code = main(["simulate", "--pad", "medium", "--roughness", "harmonic", "--frequency", "100",

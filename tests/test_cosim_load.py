@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from railtrack.cli import main
-from railtrack.cosim import InProcessTrack, TrackFMU, ensure_fmu, simulate
-from railtrack.excitation import Defect, harmonic_roughness
-from railtrack.fmu import build_fmu
-from railtrack.loadfits import read_load_fits
+from railtrack.timedomain.cosim import InProcessTrack, TrackFMU, ensure_fmu, simulate
+from railtrack.timedomain.excitation import Defect, harmonic_roughness
+from railtrack.fmu.build import build_fmu
+from railtrack.statespace.loadfits import read_load_fits
 
 LOAD = 50e3
 
@@ -65,7 +65,7 @@ def test_compare_and_spectrum_differ_between_loads(tmp_path, capsys, fmu):
 
 def test_compare_at_50_kN_through_the_native_fmu(tmp_path, capsys, params):
     """As above through the native FMU (FMI 2.0, C)."""
-    from railtrack.fmu import build_fmus
+    from railtrack.fmu.build import build_fmus
     path = build_fmus(tmp_path / "native", params.source, kinds=("native",))["native"]
     worst, _ = band_agreement(tmp_path, capsys, path, LOAD)
     assert max(worst.values()) <= 0.42, f"largest band difference, dB: {worst}"
@@ -140,13 +140,13 @@ def test_a_track_at_another_load_than_the_wheels_is_refused(params):
 @pytest.mark.parametrize("load", ["10000", "150000", "nan"])
 def test_load_outside_the_range_is_refused_before_anything_is_built(
         tmp_path, capsys, monkeypatch, params, command, load):
-    import railtrack.cosim
-    import railtrack.fmu
+    import railtrack.timedomain.cosim
+    import railtrack.fmu.build
 
     def built(*a, **k):
         raise AssertionError("an FMU was built before the refusal")
-    monkeypatch.setattr(railtrack.fmu, "build_fmu", built)
-    monkeypatch.setattr(railtrack.cosim, "build_fmu", built)
+    monkeypatch.setattr(railtrack.fmu.build, "build_fmu", built)
+    monkeypatch.setattr(railtrack.timedomain.cosim, "build_fmu", built)
     out = tmp_path / ("s.csv" if command == "simulate" else "cmpdir")
     args = ([command, "--pad", "medium", "--load", load, "--out", str(out)]
             + (["--roughness", "harmonic", "--frequency", "100", "--duration", "0.01"]
@@ -192,7 +192,7 @@ def test_a_default_fmu_built_before_the_load_range_is_rebuilt(tmp_path, monkeypa
     (static_load without min < max) is rebuilt, so that --load works."""
     import re
     import zipfile
-    import railtrack.cosim
+    import railtrack.timedomain.cosim
     path = build_fmu(tmp_path, params.source)
     old = tmp_path / "old.fmu"
     with zipfile.ZipFile(path) as src, zipfile.ZipFile(old, "w") as dst:
@@ -202,10 +202,10 @@ def test_a_default_fmu_built_before_the_load_range_is_rebuilt(tmp_path, monkeypa
                 data = re.sub(rb' (min|max)="[^"]*"', b"", data)
             dst.writestr(item, data)
     old.replace(path)
-    monkeypatch.setattr(railtrack.cosim, "DEFAULT_OUT", tmp_path)
-    assert not railtrack.cosim._serves_load_range(path)
+    monkeypatch.setattr(railtrack.timedomain.cosim, "DEFAULT_OUT", tmp_path)
+    assert not railtrack.timedomain.cosim._serves_load_range(path)
     assert ensure_fmu(params) == path
-    assert railtrack.cosim._serves_load_range(path)
+    assert railtrack.timedomain.cosim._serves_load_range(path)
     track = TrackFMU(path, "medium", static_load=LOAD)
     try:
         assert track.static_load == LOAD

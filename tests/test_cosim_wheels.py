@@ -7,16 +7,16 @@ import sys
 import numpy as np
 import pytest
 
-from railtrack import stepmap
-from railtrack.bogie import bogie_frfs
-from railtrack.cosim import TrackFMU
-from railtrack.cosim_wheels import simulate_wheels
-from railtrack.excitation import harmonic_roughness
-from railtrack.fits import load_fit, model_of
-from railtrack.fmu import build_fmus
-from railtrack.hertz import contact_stiffness
-from railtrack.mimo import MatrixStateSpace
-from railtrack.multiwheel import wheel_positions
+from railtrack.timedomain import stepmap
+from railtrack.frequency.bogie import bogie_frfs
+from railtrack.timedomain.cosim import TrackFMU
+from railtrack.timedomain.cosim_wheels import simulate_wheels
+from railtrack.timedomain.excitation import harmonic_roughness
+from railtrack.statespace.fits import load_fit, model_of
+from railtrack.fmu.build import build_fmus
+from railtrack.track.hertz import contact_stiffness
+from railtrack.statespace.mimo import MatrixStateSpace
+from railtrack.frequency.multiwheel import wheel_positions
 
 X = wheel_positions(2, 2.5)
 

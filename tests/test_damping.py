@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from railtrack.damping import LAWS, LayerDamping, Maxwell, fit_maxwell
+from railtrack.track.damping import LAWS, LayerDamping, Maxwell, fit_maxwell
 from railtrack.errors import ParameterError
 import reference as R
 from reference import max_rel

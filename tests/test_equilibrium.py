@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from railtrack.characteristics import Bilinear
-from railtrack.equilibrium import equilibrium_of, solve_equilibrium
-from railtrack.equivalent import TrilinearLaw
+from railtrack.track.characteristics import Bilinear
+from railtrack.track.equilibrium import equilibrium_of, solve_equilibrium
+from railtrack.track.equivalent import TrilinearLaw
 from railtrack.errors import ConvergenceError, ParameterError
 import reference as R
 from reference import fd_equilibrium, max_rel

@@ -13,7 +13,7 @@ import pytest
 from railtrack.cli import main
 from railtrack.errors import ParameterError, StaleFitError
 from railtrack.study import columns
-from railtrack.track import DEFAULT_PARAMS, load_parameters
+from railtrack.track.parameters import DEFAULT_PARAMS, load_parameters
 
 SIM = ["simulate", "--pad", "medium", "--roughness", "harmonic", "--frequency", "100",
        "--duration", "0.002", "--step", "1e-5", "--in-process"]
@@ -39,15 +39,15 @@ def no_work(monkeypatch):
     """Make every long computation fail loudly: a refusal must come before it."""
     def ran(*a, **k):
         raise AssertionError("the computation started before the refusal")
-    import railtrack.causal
-    import railtrack.cosim
-    import railtrack.fits
-    import railtrack.fmu
+    import railtrack.frequency.causal
+    import railtrack.timedomain.cosim
+    import railtrack.statespace.fits
+    import railtrack.fmu.build
     import railtrack.study
-    for mod, name in ((railtrack.fmu, "build_fmu"), (railtrack.cosim, "simulate"),
-                      (railtrack.causal, "calibrate_all"),
-                      (railtrack.fits, "make_fit"), (railtrack.study, "evaluate"),
-                      (railtrack.compare, "compare_random"), (railtrack.plots, "paper_figures")):
+    for mod, name in ((railtrack.fmu.build, "build_fmu"), (railtrack.timedomain.cosim, "simulate"),
+                      (railtrack.frequency.causal, "calibrate_all"),
+                      (railtrack.statespace.fits, "make_fit"), (railtrack.study, "evaluate"),
+                      (railtrack.timedomain.compare, "compare_random"), (railtrack.plots, "paper_figures")):
         monkeypatch.setattr(mod, name, ran)
 
 
@@ -59,7 +59,7 @@ def models(tmp_path):
     return dst
 
 
-import railtrack.compare  # noqa: E402  (monkeypatched above)
+import railtrack.timedomain.compare  # noqa: E402  (monkeypatched above)
 import railtrack.plots  # noqa: E402
 
 
@@ -376,12 +376,12 @@ def test_12_an_edit_stales_only_what_depends_on_it(models, capsys, old, new):
     fails(capsys, ["receptance", "--pad", "soft", "--fmin", "10", "--fmax", "20", "--n", "2",
                    "--damping", "causal", *p], "calibrate-causal")
     with pytest.raises(StaleFitError, match="calibrate-causal"):
-        from railtrack.fits import load_fit
+        from railtrack.statespace.fits import load_fit
         load_fit(load_parameters(path), "medium")
 
 
 def test_12_edits_nothing_depends_on_keep_laws_and_fits(models, capsys):
-    from railtrack.fits import load_fit
+    from railtrack.statespace.fits import load_fit
     path = models / "uic60_cfr.toml"
     text = path.read_text()
     path.write_text(text.replace('name = "uic60_cfr"', 'name = "my copy"')

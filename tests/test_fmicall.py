@@ -1,4 +1,4 @@
-"""railtrack.fmicall.FastFMI2 against fmpy's own API on the built FMUs: the same outputs bit
+"""railtrack.fmu.fmicall.FastFMI2 against fmpy's own API on the built FMUs: the same outputs bit
 for bit, FMU-state rollback, and every status above warning raised with the call named."""
 import numpy as np
 import pytest
@@ -6,8 +6,8 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
 from railtrack.errors import RailtrackError
-from railtrack.fmicall import FastFMI2, FMIDiscard, FMIStatusError
-from railtrack.fmu import build_fmus
+from railtrack.fmu.fmicall import FastFMI2, FMIDiscard, FMIStatusError
+from railtrack.fmu.build import build_fmus
 
 INPUTS = ("contact_force", "contact_force_rate", "contact_force_rate2", "contact_force_rate3")
 OUTPUTS = ("rail_displacement", "rail_velocity")

@@ -9,10 +9,10 @@ from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
-from railtrack.fits import load_fit, model_of
-from railtrack.fmu import build_fmu
-from railtrack.receptance import rail_receptance
-from railtrack.statespace import zoh
+from railtrack.statespace.fits import load_fit, model_of
+from railtrack.fmu.build import build_fmu
+from railtrack.frequency.receptance import rail_receptance
+from railtrack.statespace.siso import zoh
 
 
 @pytest.fixture(scope="module")

@@ -13,12 +13,12 @@ from fmpy.fmi2 import FMU2Slave
 from scipy.linalg import expm
 
 from railtrack.cli import main
-from railtrack.equilibrium import solve_equilibrium
-from railtrack.fits import load_fit
-from railtrack.fmu import build_fmu
-from railtrack.loadfits import read_load_fits
-from railtrack.receptance import rail_receptance
-from railtrack.statespace import StateSpace, passivity
+from railtrack.track.equilibrium import solve_equilibrium
+from railtrack.statespace.fits import load_fit
+from railtrack.fmu.build import build_fmu
+from railtrack.statespace.loadfits import read_load_fits
+from railtrack.frequency.receptance import rail_receptance
+from railtrack.statespace.siso import StateSpace, passivity
 
 PADS = ("soft", "medium", "stiff")
 F_CHECK = np.geomspace(6.0, 700.0, 400)
@@ -275,9 +275,9 @@ def ramp_forces(h, n, loads=(100e3, 30e3), t_ramp=(0.5, 8.5)):
 def test_slow_ramp_follows_the_static_curve_and_the_scheduled_model(params, docs, unzipped,
                                                                     capsys):
     """100 -> 30 kN over 8 s through the FMU at 2 Hz: w(t) against 'railtrack equilibrium
-    --load' at F(t) (1 % asked) and against railtrack.scheduled.simulate_scheduled."""
-    from railtrack.loadfits import LoadFits
-    from railtrack.scheduled import simulate_scheduled
+    --load' at F(t) (1 % asked) and against railtrack.statespace.scheduled.simulate_scheduled."""
+    from railtrack.statespace.loadfits import LoadFits
+    from railtrack.statespace.scheduled import simulate_scheduled
     h, n = 1e-3, 10_000
     forces = ramp_forces(h, n)
     got, w0, _, _ = run(unzipped, forces, h, [("pad", "medium"),
@@ -321,7 +321,7 @@ def test_scheduled_run_is_exact_for_the_taylor_cubic(params, docs, unzipped):
     """Cubic force inputs over each step against an ODE solution (scipy DOP853) of the
     filter and the grid models around the load (the others carry no weight)."""
     from scipy.integrate import solve_ivp
-    from railtrack.loadfits import LoadFits
+    from railtrack.statespace.loadfits import LoadFits
     doc, load, fc = docs["soft"], 61234.5, 3.0
     h, n = 2e-3, 12
     rng = np.random.default_rng(3)

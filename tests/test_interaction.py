@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from railtrack.hertz import contact_stiffness, hertz_constant
-from railtrack.interaction import track_frfs, wheel_rail_frfs
-from railtrack.receptance import rail_receptance
-from railtrack.roughness import RationalPSD, TabulatedLevels, psd_from_spec, temporal_psd
-from railtrack.spectra import band_rms, band_spectra, third_octave_bands
+from railtrack.track.hertz import contact_stiffness, hertz_constant
+from railtrack.frequency.interaction import track_frfs, wheel_rail_frfs
+from railtrack.frequency.receptance import rail_receptance
+from railtrack.frequency.roughness import RationalPSD, TabulatedLevels, psd_from_spec, temporal_psd
+from railtrack.frequency.spectra import band_rms, band_spectra, third_octave_bands
 import reference as R
 from reference import max_rel
 

@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 from railtrack.extras import MissingExtraError
-from railtrack.fits import load_fit, model_of
-from railtrack.receptance import rail_receptance
-from railtrack.statespace import StateSpace
+from railtrack.statespace.fits import load_fit, model_of
+from railtrack.frequency.receptance import rail_receptance
+from railtrack.statespace.siso import StateSpace
 
 # a single-degree-of-freedom oscillator: receptance 1/(k - m ω² + i c ω), in closed form
 M, K, C = 200.0, 1e8, 2e4  # kg, N/m, N s/m

@@ -1,7 +1,7 @@
 """Band labels and levels (docs/model.md (10.1), (10.2)) against the standards' own tables."""
 import numpy as np
 
-from railtrack.spectra import level_db, nominal_band, third_octave_bands
+from railtrack.frequency.spectra import level_db, nominal_band, third_octave_bands
 
 # IEC 61260-1 Table E.1 nominal midband frequencies, 10 Hz - 10 kHz, written out
 IEC_NOMINAL = [10, 12.5, 16, 20, 25, 31.5, 40, 50, 63, 80, 100, 125, 160, 200, 250, 315, 400,

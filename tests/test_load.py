@@ -9,11 +9,11 @@ import pytest
 from scipy.integrate import quad
 
 from railtrack.cli import main
-from railtrack.equilibrium import equilibrium_of
-from railtrack.interaction import track_frfs
-from railtrack.receptance import foundation_stiffness, rail_receptance
-from railtrack.roughness import psd_from_spec, temporal_psd
-from railtrack.spectra import band_spectra, third_octave_bands
+from railtrack.track.equilibrium import equilibrium_of
+from railtrack.frequency.interaction import track_frfs
+from railtrack.frequency.receptance import foundation_stiffness, rail_receptance
+from railtrack.frequency.roughness import psd_from_spec, temporal_psd
+from railtrack.frequency.spectra import band_spectra, third_octave_bands
 from reference import fd_equilibrium, transfer_matrix_receptance
 
 # one, two and three zones: 20 kN (all elastic), 35.8 kN stiff (no inner zone), 40-120 kN

@@ -9,15 +9,15 @@ import numpy as np
 import pytest
 
 from railtrack.cli import main
-from railtrack.equilibrium import equilibrium_of, solve_equilibrium
+from railtrack.track.equilibrium import equilibrium_of, solve_equilibrium
 from railtrack.errors import ParameterError, StaleFitError
-from railtrack.fits import load_fit, model_of
-from railtrack.loadfits import (LOAD_MIN, LoadFits, _grid_point, blend_weights, dense_loads,
+from railtrack.statespace.fits import load_fit, model_of
+from railtrack.statespace.loadfits import (LOAD_MIN, LoadFits, _grid_point, blend_weights, dense_loads,
                                 load_fits_dir, make_load_fits, read_load_fits,
                                 transition_loads, write_load_fits)
-from railtrack.receptance import rail_receptance
-from railtrack.statespace import passivity
-from railtrack.track import load_parameters
+from railtrack.frequency.receptance import rail_receptance
+from railtrack.statespace.siso import passivity
+from railtrack.track.parameters import load_parameters
 
 PADS = ("soft", "medium", "stiff")
 F_CHECK = np.arange(6.0, 700.5, 1.0)  # 1 Hz steps: not the grid the fits were checked on
@@ -220,13 +220,13 @@ def test_make_write_and_read_a_coarse_grid(tmp_path, params):
 
 def test_foreign_load_fits_file_is_refused_before_any_fit(tmp_path, params, capsys,
                                                           monkeypatch):
-    import railtrack.fits
-    import railtrack.loadfits
+    import railtrack.statespace.fits
+    import railtrack.statespace.loadfits
 
     def ran(*a, **k):
         raise AssertionError("fitting started before the refusal")
-    monkeypatch.setattr(railtrack.fits, "make_fit", ran)
-    monkeypatch.setattr(railtrack.loadfits, "make_load_fits", ran)
+    monkeypatch.setattr(railtrack.statespace.fits, "make_fit", ran)
+    monkeypatch.setattr(railtrack.statespace.loadfits, "make_load_fits", ran)
     models = tmp_path / "models"
     shutil.copytree(Path(params.source).parent, models)
     (models / "load_fits" / "soft.json").write_text('{"my": "notes"}\n')

@@ -7,9 +7,9 @@ violation band far narrower than any sampling grid).
 import numpy as np
 import pytest
 
-from railtrack.mimo import (MatrixStateSpace, enforce_matrix_passivity, fit_receptance_matrix,
+from railtrack.statespace.mimo import (MatrixStateSpace, enforce_matrix_passivity, fit_receptance_matrix,
                             hermitian_part_min, matrix_passivity, vector_fit_matrix)
-from railtrack.multiwheel import bogie_equilibrium_of, bogie_receptance
+from railtrack.frequency.multiwheel import bogie_equilibrium_of, bogie_receptance
 
 M = np.diag([2.0, 3.0])
 K = np.array([[7e4, -2e4], [-2e4, 1e5]])

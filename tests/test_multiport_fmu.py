@@ -9,8 +9,8 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
-from railtrack.fmu import build_fmus
-from railtrack.multiwheel import bogie_equilibrium_of, bogie_receptance, wheel_positions
+from railtrack.fmu.build import build_fmus
+from railtrack.frequency.multiwheel import bogie_equilibrium_of, bogie_receptance, wheel_positions
 
 X = wheel_positions(2, 2.5)  # the layout whose MIMO fit is stored in models/fits
 
@@ -121,7 +121,7 @@ def test_layout_without_a_fit_is_a_clear_error(tmp_path):
 
 def _run(path, U, h):
     """Step an N-port FMU (fmpy) with the per-step Taylor cubics ``U`` (steps, 4, N)."""
-    from railtrack.cosim import TrackFMU
+    from railtrack.timedomain.cosim import TrackFMU
     track = TrackFMU(path)
     try:
         out = [np.concatenate(track.step_ports(k * h, h, u)) for k, u in enumerate(U)]

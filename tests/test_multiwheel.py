@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from railtrack.beam import decaying_roots
-from railtrack.equilibrium import equilibrium_of
+from railtrack.track.beam import decaying_roots
+from railtrack.track.equilibrium import equilibrium_of
 from railtrack.errors import ParameterError
-from railtrack.multiwheel import (bogie_equilibrium_of, bogie_receptance, receptance_matrix,
+from railtrack.frequency.multiwheel import (bogie_equilibrium_of, bogie_receptance, receptance_matrix,
                                   solve_bogie_equilibrium, wheel_positions)
-from railtrack.receptance import foundation_stiffness, rail_receptance, receptance
+from railtrack.frequency.receptance import foundation_stiffness, rail_receptance, receptance
 from reference import companion, fd_equilibrium_line
 
 # (pad, positions m, loads N): the bogie (one merged inner zone), three unequal

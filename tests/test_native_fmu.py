@@ -19,8 +19,8 @@ from fmpy.validation import validate_fmu
 from scipy.linalg import expm
 
 from railtrack.cli import main as cli_main
-from railtrack.fits import load_fit, model_of
-from railtrack.native import fmi_header_dir
+from railtrack.statespace.fits import load_fit, model_of
+from railtrack.fmu.native import fmi_header_dir
 
 HOST_SRC = Path(__file__).parent / "c_host" / "host.c"
 PADS = ("soft", "medium", "stiff")
@@ -550,7 +550,7 @@ def test_libcosim_runs_the_native_fmu(params, fmus):
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimObserver import CosimObserver
     from libcosimpy.CosimSlave import CosimLocalSlave
-    from railtrack.statespace import zoh
+    from railtrack.statespace.siso import zoh
 
     h, n, force = 1e-4, 100, params.load + 1e4
     ex = CosimExecution.from_step_size(step_size=int(round(h * 1e9)))
@@ -575,7 +575,7 @@ def test_libcosim_runs_the_native_fmu(params, fmus):
 def test_fit_header_carries_the_fit_numbers_exactly(params, fmus):
     """The generated header holds every A, B, C entry of every grid load of models/load_fits
     bit for bit; the one at the parameter set's load is models/fits (today's fit)."""
-    from railtrack.loadfits import read_load_fits
+    from railtrack.statespace.loadfits import read_load_fits
     with zipfile.ZipFile(fmus["native"]) as z:
         header = z.read("sources/railtrack_fits.h").decode()
     fits = re.split(r"/\* pad (\w+), static load ([0-9.e+]+) N", header)[1:]
@@ -614,7 +614,7 @@ def test_fit_header_carries_the_fit_numbers_exactly(params, fmus):
 
 def test_a_fit_not_in_modal_form_is_refused(params):
     from railtrack.errors import RailtrackError
-    from railtrack.native import modal_blocks
+    from railtrack.fmu.native import modal_blocks
     doc = dict(load_fit(params, "medium"))
     A = np.array(doc["A"])
     A[0, 3] = 1.0

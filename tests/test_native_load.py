@@ -7,7 +7,7 @@ deflection against the equilibrium; co-simulation against the exact zero-order h
 blended model (model exchange under CVode at a non-grid load: test_native_fmu); the
 load-scheduled co-simulation
 (load_filter_frequency > 0) against the nonlinear static curve of ``railtrack equilibrium
---load``, against :func:`railtrack.scheduled.simulate_scheduled`, and against the receptance
+--load``, against :func:`railtrack.statespace.scheduled.simulate_scheduled`, and against the receptance
 for fast force components. Out-of-range loads and filters are refused with the range named.
 """
 import json
@@ -23,12 +23,12 @@ from fmpy.fmi2 import FMU2Model
 from scipy.linalg import expm
 
 from railtrack.cli import main as cli_main
-from railtrack.equilibrium import solve_equilibrium
-from railtrack.fmu import build_fmus
-from railtrack.loadfits import LoadFits, read_load_fits, transition_loads
-from railtrack.receptance import rail_receptance
-from railtrack.scheduled import simulate_scheduled
-from railtrack.statespace import StateSpace, passivity
+from railtrack.track.equilibrium import solve_equilibrium
+from railtrack.fmu.build import build_fmus
+from railtrack.statespace.loadfits import LoadFits, read_load_fits, transition_loads
+from railtrack.frequency.receptance import rail_receptance
+from railtrack.statespace.scheduled import simulate_scheduled
+from railtrack.statespace.siso import StateSpace, passivity
 # the fixtures unzipped (of this module's fmus) and host, the fmpy driver and the C host
 from test_native_fmu import Slave, host, run_host, unzipped  # noqa: F401
 
@@ -405,7 +405,7 @@ def test_valgrind_clean_at_a_non_grid_load_and_scheduled(unzipped, host, kind, s
 def test_sources_compile_clean_under_strict_warnings(fmus, tmp_path, kind, iface):
     """-pedantic -Wshadow -Wconversion on top of the build's flags (gcc; the build itself
     keeps CFLAGS, since MinGW's isfinite trips -Wconversion)."""
-    from railtrack.native import CFLAGS
+    from railtrack.fmu.native import CFLAGS
     with zipfile.ZipFile(fmus[kind]) as z:
         z.extractall(tmp_path)
     src = tmp_path / "sources"

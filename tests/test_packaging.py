@@ -13,7 +13,9 @@ from pathlib import Path
 import pytest
 
 import railtrack
-from railtrack import fmu, resources, track
+from railtrack.fmu import build as fmu
+from railtrack import resources
+from railtrack.track import parameters as track
 from railtrack.cli import main
 from railtrack.extras import EXTRA_OF, MissingExtraError, missing_extra_message, need
 

@@ -10,8 +10,8 @@ pytest.importorskip("matplotlib", reason="the figures need matplotlib (the plots
 
 from railtrack.cli import main  # noqa: E402
 from railtrack.plots import figure_builders, plot_study, save, style  # noqa: E402
-from railtrack.receptance import rail_receptance  # noqa: E402
-from railtrack.spectra import band_spectra  # noqa: E402
+from railtrack.frequency.receptance import rail_receptance  # noqa: E402
+from railtrack.frequency.spectra import band_spectra  # noqa: E402
 
 WIDTH_MM = 85.0
 

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from railtrack.damping import LAWS
-from railtrack.equilibrium import equilibrium_of
+from railtrack.track.damping import LAWS
+from railtrack.track.equilibrium import equilibrium_of
 from railtrack.errors import ParameterError
-from railtrack.receptance import rail_receptance, receptance
+from railtrack.frequency.receptance import rail_receptance, receptance
 import reference as R
 from reference import beam_point_receptance, foundation, max_rel, transfer_matrix_receptance
 

@@ -6,7 +6,7 @@ import pytest
 from scipy.integrate import quad
 
 from railtrack.cli import main
-from railtrack.roughness import NAMED_SPECTRA, TabulatedLevels, psd_from_spec, read_levels_csv
+from railtrack.frequency.roughness import NAMED_SPECTRA, TabulatedLevels, psd_from_spec, read_levels_csv
 
 G3 = 10 ** 0.1  # ratio of neighbouring base-10 1/3-octave band centres
 

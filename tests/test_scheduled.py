@@ -4,13 +4,13 @@ import numpy as np
 import pytest
 
 from reference import fd_equilibrium
-from railtrack.equilibrium import equilibrium_of, solve_equilibrium
+from railtrack.track.equilibrium import equilibrium_of, solve_equilibrium
 from railtrack.errors import ParameterError
-from railtrack.fits import load_fit, model_of
-from railtrack.loadfits import LoadFits, read_load_fits
-from railtrack.receptance import rail_receptance
-from railtrack.scheduled import ScheduledTrack, simulate_scheduled
-from railtrack.statespace import zoh
+from railtrack.statespace.fits import load_fit, model_of
+from railtrack.statespace.loadfits import LoadFits, read_load_fits
+from railtrack.frequency.receptance import rail_receptance
+from railtrack.statespace.scheduled import ScheduledTrack, simulate_scheduled
+from railtrack.statespace.siso import zoh
 
 
 @pytest.fixture(scope="module")

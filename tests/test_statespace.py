@@ -8,13 +8,13 @@ from scipy.signal import cont2discrete
 
 from railtrack.cli import main
 from railtrack.errors import StaleFitError
-from railtrack.fits import load_fit, make_fit, model_of
-from railtrack.hertz import contact_stiffness
-from railtrack.interaction import track_frfs, wheel_rail_frfs
-from railtrack.receptance import rail_receptance
-from railtrack.statespace import (StateSpace, closed_loop_matrix, enforce_passivity,
+from railtrack.statespace.fits import load_fit, make_fit, model_of
+from railtrack.track.hertz import contact_stiffness
+from railtrack.frequency.interaction import track_frfs, wheel_rail_frfs
+from railtrack.frequency.receptance import rail_receptance
+from railtrack.statespace.siso import (StateSpace, closed_loop_matrix, enforce_passivity,
                                   passivity, vector_fit, zoh)
-from railtrack.track import load_parameters
+from railtrack.track.parameters import load_parameters
 import reference as R
 
 PADS = ("soft", "medium", "stiff")

@@ -8,7 +8,7 @@ import pytest
 
 from railtrack.cli import main
 from railtrack.errors import ParameterError
-from railtrack.spectra import band_spectra, level_name
+from railtrack.frequency.spectra import band_spectra, level_name
 from railtrack.study import (BANDS, QUANTITIES, StudySettings, columns, draw, evaluate,
                              load_results, results_digest, run_study, summarise)
 import reference as R
@@ -237,8 +237,8 @@ def test_load_draw_is_a_third_uniform_of_the_same_stream():
 def test_sample_row_equals_spectrum_at_its_load(params, seed, i):
     """A row recomputed as `railtrack spectrum --load F` and `equilibrium --load F` would
     for that pad: band rms, levels, w0 and zone lengths at the row's own load."""
-    from railtrack.characteristics import MixedPad
-    from railtrack.equilibrium import equilibrium_of
+    from railtrack.track.characteristics import MixedPad
+    from railtrack.track.equilibrium import equilibrium_of
     s = StudySettings(seed=seed, width=1.0, load_range=LOADS)
     row = dict(zip(columns(True), evaluate(params, s, i)))
     u = np.random.default_rng([seed, i]).uniform(size=3)
@@ -388,8 +388,8 @@ def test_sample_beyond_the_limit_at_hi_is_refused_with_its_reason(params):
     fails naming --load-range HI, the sample and the pad's limit; at the reported limit the
     pad is within, 100 N above it beyond."""
     import re
-    from railtrack.characteristics import MixedPad
-    from railtrack.equilibrium import solve_equilibrium
+    from railtrack.track.characteristics import MixedPad
+    from railtrack.track.equilibrium import solve_equilibrium
     s = StudySettings(seed=1, width=1.0, load_range=(50e3, 160e3))
     with pytest.raises(ParameterError, match=r"--load-range HI = 160000 N is beyond the "
                        r"applicability limit of sample 3's pad") as exc:

@@ -9,12 +9,12 @@ import pytest
 from scipy.integrate import quad
 
 from railtrack.cli import main
-from railtrack.compare import Comparison, compare_random
+from railtrack.timedomain.compare import Comparison, compare_random
 from railtrack.errors import ParameterError
-from railtrack.receptance import rail_receptance
-from railtrack.interaction import track_frfs
-from railtrack.roughness import psd_from_spec
-from railtrack.spectra import band_spectra, third_octave_bands
+from railtrack.frequency.receptance import rail_receptance
+from railtrack.frequency.interaction import track_frfs
+from railtrack.frequency.roughness import psd_from_spec
+from railtrack.frequency.spectra import band_spectra, third_octave_bands
 from railtrack.study import StudySettings, columns, evaluate, summarise
 
 # IEC 61260-1 nominal labels of the bands 10 Hz - 1 kHz, written out

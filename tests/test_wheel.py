@@ -1,5 +1,5 @@
 """The rigid wheel of the time domain, ``M ü = Q − F`` (docs/model.md section 7), against the
-closed form of a mass under a constant force: through ``railtrack.cosim.wheel_step`` and
+closed form of a mass under a constant force: through ``railtrack.timedomain.cosim.wheel_step`` and
 through ``simulate``'s loop with a stub track (free fall after loss of contact; a contact
 held at constant compression)."""
 import math
@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from railtrack.cosim import simulate, wheel_step
+from railtrack.timedomain.cosim import simulate, wheel_step
 import reference as R
 
 P = R.read_toml()

@@ -1,0 +1,634 @@
+"""The native (C) track FMUs: ``RailTrackNative.fmu`` (FMI 2.0) and ``RailTrackNative3.fmu``
+(FMI 3.0), each co-simulation and model exchange in one archive.
+
+The C model lives in ``fmu_src/`` (``railtrack_model.c`` and one interface file per FMI
+version). The fit numbers are not in it: :func:`fit_header` writes them into
+``railtrack_fits.h`` at build time (17 significant digits, so the C doubles are the JSON
+doubles): for one wheel every grid fit of ``models/load_fits`` (the FMU serves any
+``static_load`` of the range by the blend of two neighbours, and the load-scheduled model
+with ``load_filter_frequency`` > 0), for several wheels the stored MIMO fit (its load only). The model descriptions are written here from the same
+documents; the archive carries ``sources/`` that rebuild the binary (FMI 2.0 ``SourceFiles``,
+FMI 3.0 ``buildDescription.xml``) and ``binaries/`` for Linux (always) and Windows (when
+``x86_64-w64-mingw32-gcc`` is on the PATH).
+"""
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+import tempfile
+import uuid
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from xml.sax.saxutils import escape
+
+import numpy as np
+
+from ..errors import RailtrackError
+
+__all__ = ["NATIVE2_NAME", "NATIVE3_NAME", "modal_blocks", "fit_header", "build_native",
+           "model_description", "C_SOURCES", "CFLAGS", "pad_sets", "state_counts",
+           "served_range"]
+
+NATIVE2_NAME = "RailTrackNative"
+NATIVE3_NAME = "RailTrackNative3"
+C_SOURCES = {"2.0": ("railtrack_model.c", "railtrack_fmi2.c"),
+             "3.0": ("railtrack_model.c", "railtrack_fmi3.c")}
+HEADERS = ("railtrack_model.h",)
+FMI_HEADERS = {"2.0": ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
+               "3.0": ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")}
+CFLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-fvisibility=hidden")
+MINGW = "x86_64-w64-mingw32-gcc"
+PLATFORMS = {"2.0": ("linux64", "win64"), "3.0": ("x86_64-linux", "x86_64-windows")}
+STEP_SIZE = 1e-4     # DefaultExperiment: the co-simulation step the harness uses
+STOP_TIME = 0.1
+
+VARIABLES = (
+    # vr, name, type, causality, variability, unit, description
+    (0, "contact_force", "Real", "input", "continuous", "N",
+     "total compressive wheel-rail contact force [N]; not set before initialisation: "
+     "static_load (at rest in equilibrium)"),
+    (1, "rail_displacement", "Real", "output", "continuous", "m",
+     "total rail displacement at the contact, static + dynamic, positive downward [m]"),
+    (2, "rail_velocity", "Real", "output", "continuous", "m/s",
+     "rail velocity at the contact, positive downward [m/s]"),
+    (3, "pad", "String", "parameter", "fixed", None,
+     "rail-pad characteristic: soft, medium or stiff"),
+    (4, "static_load", "Real", "parameter", "fixed", "N",
+     "static wheel load [N], any value in [min, max] before initialisation: the track starts "
+     "at rest in equilibrium under it"),
+    (5, "static_deflection", "Real", "calculatedParameter", "fixed", "m",
+     "static rail deflection under static_load [m]"),
+    (6, "fit_band_low", "Real", "calculatedParameter", "fixed", "Hz",
+     "lower end of the fitted band [Hz]"),
+    (7, "fit_band_high", "Real", "calculatedParameter", "fixed", "Hz",
+     "upper end of the fitted band [Hz]"),
+    (8, "fit_order", "Integer", "calculatedParameter", "fixed", None,
+     "order of the state-space fit"),
+    (9, "damping_law", "String", "calculatedParameter", "fixed", None,
+     "damping law of the fitted track"),
+    (10, "contact_force_rate", "Real", "input", "continuous", "N/s",
+     "first time derivative of contact_force over the step (co-simulation; 0: zero-order "
+     "hold) [N/s]"),
+    (11, "contact_force_rate2", "Real", "input", "continuous", "N/s2",
+     "second time derivative of contact_force over the step (co-simulation) [N/s2]"),
+    (12, "contact_force_rate3", "Real", "input", "continuous", "N/s3",
+     "third time derivative of contact_force over the step (co-simulation) [N/s3]"),
+)
+FILTER_ROW = (13, "load_filter_frequency", "Real", "parameter", "fixed", "Hz",
+              "corner frequency of the load filter [Hz]: 0 the fixed-load model at static_load; "
+              "> 0 load-scheduled co-simulation (model exchange: 0 only)")
+FILTER_MAX = 20.0  # Hz: the max of load_filter_frequency
+VR_TIME = 14  # one wheel; several: after the port variables (port_variables)
+VR_STATE0 = 15
+PORT_FLOWS = ((0, "contact_force"), (1, "rail_displacement"), (2, "rail_velocity"),
+              (10, "contact_force_rate"), (11, "contact_force_rate2"),
+              (12, "contact_force_rate3"))
+
+
+def n_ports(docs):
+    """Number of ports (wheels) of the fit documents (all alike)."""
+    counts = {np.asarray(d["B"], dtype=float).reshape(len(d["A"]), -1).shape[1] for d in docs}
+    if len(counts) != 1:
+        raise RailtrackError("fits with different numbers of wheels in one native FMU")
+    return counts.pop()
+
+
+def port_variables(N):
+    """The variable table ``(vr, name, type, causality, variability, unit, description)``
+    of an N-port FMU, the same names and value references as the PythonFMU's
+    (``fmu_src/railtrack_fmu.py``, ``port_variables``): N = 1 is :data:`VARIABLES`; N >= 2
+    renames port 1's flow variables ``stem[1]`` and adds ``wheel_position[j]`` (13 ..),
+    ``static_deflection[j]``, then the six flow variables of ports 2..N; N = 1 adds
+    ``load_filter_frequency`` (13). Returns
+    ``(rows, vr_time)``: the FMI 3.0 time and the states follow the port variables."""
+    if N == 1:
+        return list(VARIABLES) + [FILTER_ROW], VR_TIME
+    flows = dict(PORT_FLOWS)
+    rows = [(vr, f"{n}[1]" if vr in flows else n, *rest) for vr, n, *rest in VARIABLES]
+    vr = 13
+    for stem, unit, text in (("wheel_position", "m", "position of the wheel along the rail, "
+                              "wheel 1 at 0, the train runs towards +x [m]"),
+                             ("static_deflection", "m", "static rail deflection at the wheel "
+                              "under every wheel's static_load [m]")):
+        for j in range(1, N + 1):
+            rows.append((vr, f"{stem}[{j}]", "Real", "calculatedParameter", "fixed", unit,
+                         f"wheel {j}: {text}"))
+            vr += 1
+    first = {r[0]: r for r in VARIABLES}
+    for j in range(2, N + 1):
+        for v0, stem in PORT_FLOWS:
+            _, _, typ, caus, var, unit, text = first[v0]
+            rows.append((vr, f"{stem}[{j}]", typ, caus, var, unit, f"wheel {j}: {text}"))
+            vr += 1
+    return rows, vr
+UNITS = {"N": {"kg": 1, "m": 1, "s": -2}, "m": {"m": 1}, "m/s": {"m": 1, "s": -1},
+         "Hz": {"s": -1}, "N/s": {"kg": 1, "m": 1, "s": -3}, "N/s2": {"kg": 1, "m": 1, "s": -4},
+         "N/s3": {"kg": 1, "m": 1, "s": -5}, "s": {"s": 1}}
+
+
+@dataclass(frozen=True)
+class Block:
+    """One block of a real modal realisation: ``index`` of its first state; ``two`` for a
+    2×2 block ``[[a, b], [-b, a]]`` (poles ``a ∓ i b``, 1/s); ``B1, B2`` (1), ``C1, C2`` (m/(N s)),
+    each an array over the ports (N,)."""
+    index: int
+    two: bool
+    a: float
+    b: float
+    B1: np.ndarray
+    B2: np.ndarray
+    C1: np.ndarray
+    C2: np.ndarray
+
+
+def modal_blocks(doc):
+    """Blocks of a fit document's ``A`` (real modal form); :class:`RailtrackError` otherwise.
+
+    The native FMUs step each block in closed form, so ``A`` must be block diagonal with
+    1×1 blocks and 2×2 blocks ``[[a, b], [-b, a]]``, and ``D`` must be 0.
+    """
+    A = np.asarray(doc["A"], dtype=float)
+    n = A.shape[0]
+    B = np.asarray(doc["B"], dtype=float).reshape(n, -1)  # (n, N): one column per port
+    C = np.asarray(doc["C"], dtype=float).reshape(B.shape[1], -1).T  # (n, N)
+    if A.shape != (n, n) or C.shape != B.shape:
+        raise RailtrackError(f"fit of pad {doc.get('pad')!r}: A, B, C shapes do not match")
+    # a MIMO fit keeps the states of one pole pair N apart: bring coupled states together
+    # (a permutation of the states; the transfer matrix is unchanged)
+    order, seen = [], set()
+    for i in range(n):
+        if i not in seen:
+            mates = [j for j in np.nonzero((A[i] != 0) | (A[:, i] != 0))[0] if j != i]
+            group = [i] + [j for j in mates if j not in seen][:1]
+            order += group
+            seen.update(group)
+    A, B, C = A[np.ix_(order, order)], B[order], C[order]
+    if False:
+        raise RailtrackError(f"fit of pad {doc.get('pad')!r}: A, B, C shapes do not match")
+    if np.any(np.asarray(doc.get("D", 0.0), dtype=float) != 0.0):
+        raise RailtrackError(f"fit of pad {doc.get('pad')!r}: D must be 0 for the native FMU")
+    blocks, i, mask = [], 0, np.zeros_like(A, dtype=bool)
+    while i < n:
+        if i + 1 < n and A[i, i + 1] != 0.0:
+            a, b = A[i, i], A[i, i + 1]
+            if A[i + 1, i] != -b or A[i + 1, i + 1] != a:
+                raise RailtrackError(f"fit of pad {doc.get('pad')!r}: A is not in real modal "
+                                     f"form at rows {i}, {i + 1}")
+            blocks.append(Block(i, True, a, b, B[i], B[i + 1], C[i], C[i + 1]))
+            mask[i:i + 2, i:i + 2] = True
+            i += 2
+        else:
+            z = np.zeros(B.shape[1])
+            blocks.append(Block(i, False, A[i, i], 0.0, B[i], z, C[i], z))
+            mask[i, i] = True
+            i += 1
+    if np.any(A[~mask] != 0.0):
+        raise RailtrackError(f"fit of pad {doc.get('pad')!r}: A is not block diagonal")
+    if any(blk.a >= 0.0 for blk in blocks):
+        raise RailtrackError(f"fit of pad {doc.get('pad')!r}: a pole is not stable")
+    return blocks
+
+
+def _c(x):
+    """A C double literal that round-trips exactly."""
+    text = repr(float(x))
+    if not np.isfinite(x):
+        raise RailtrackError(f"non-finite number {x!r} in a fit")
+    return text if any(ch in text for ch in ".en") else text + ".0"
+
+
+def _arr(values):
+    """A C initialiser ``{x1, x2, ...}`` of doubles that round-trip exactly."""
+    return "{" + ", ".join(_c(v) for v in np.atleast_1d(values)) + "}"
+
+
+def _cstr(s):
+    return '"' + str(s).replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def pad_sets(docs, load_fits=None):
+    """The fits per pad the native FMU serves: a list of ``{pad, nominal, load_min, load_max,
+    origins, fits}`` (``fits``: fit-document-like dicts, one per grid load, increasing).
+
+    ``load_fits`` (one wheel): the load-fits documents (``models/load_fits``,
+    :mod:`railtrack.statespace.loadfits`): every grid load, served on ``[load_min, load_max]`` by the
+    blend of neighbours. Without them every document of ``docs`` is a pad served at its
+    ``static_load`` only (the multi-port FMUs).
+    """
+    if not load_fits:
+        return [{"pad": d["pad"], "nominal": float(d["static_load"]),
+                 "load_min": float(d["static_load"]), "load_max": float(d["static_load"]),
+                 "origins": [], "fits": [d]} for d in docs]
+    sets = []
+    for lf in load_fits:
+        fits = [{"pad": lf["pad"], "damping": lf["damping"], "band": lf["band"],
+                 "static_load": g["load"], "A": g["A"], "B": g["B"], "C": g["C"],
+                 "D": g.get("D", 0.0), "order": g["order"],
+                 "static_deflection": g["static_deflection"],
+                 "static_compliance": g["static_compliance"],
+                 "parameter_digest": lf.get("parameter_digest", "")} for g in lf["grid"]]
+        sets.append({"pad": lf["pad"], "nominal": float(lf["static_load"]),
+                     "load_min": float(lf["load_min"]), "load_max": float(lf["load_max"]),
+                     "origins": [float(o) for o in lf["origins"]], "fits": fits})
+    return sets
+
+
+def state_counts(sets):
+    """``(nx, nx_all)``: model-exchange states (the largest blend of two neighbours) and the
+    largest sum of a pad's grid orders (the scheduled co-simulation steps them all)."""
+    nx, nx_all = 0, 0
+    for s in sets:
+        orders = [int(d["order"]) for d in s["fits"]]
+        pairs = [a + b for a, b in zip(orders, orders[1:])] or orders
+        nx, nx_all = max(nx, *pairs), max(nx_all, sum(orders))
+    return nx, nx_all
+
+
+def served_range(sets):
+    """``(min, max)`` of ``static_load`` (N): a load every pad serves."""
+    return max(s["load_min"] for s in sets), min(s["load_max"] for s in sets)
+
+
+def fit_header(docs, guid2, guid3, load_fits=None):
+    """Text of ``railtrack_fits.h`` for the fit documents ``docs`` (or, one wheel, the
+    load-fits documents ``load_fits``: every grid load of every pad, :func:`pad_sets`);
+    ``guid2``/``guid3`` are the tokens the binaries check at instantiation."""
+    sets = pad_sets(docs, load_fits)
+    flat = [d for s in sets for d in s["fits"]]
+    if not flat:
+        raise RailtrackError("no fits to build the native FMU from")
+    blocks = [modal_blocks(d) for d in flat]
+    N = n_ports(flat)
+    if N > 1 and len(flat) != len(sets):
+        raise RailtrackError("load-grid fits are for one wheel only")
+    nx, nx_all = state_counts(sets)
+    nb = max(len(b) for b in blocks)
+    nb_all, k = 0, 0
+    for s in sets:
+        nb_all = max(nb_all, sum(len(b) for b in blocks[k:k + len(s["fits"])]))
+        k += len(s["fits"])
+    max_grid = max(len(s["fits"]) for s in sets)
+    pads = [s["pad"] for s in sets]
+    default = next((i for i, s in enumerate(sets) if s["pad"] == "medium"), 0)
+    lo, hi = served_range(sets)
+    lines = [
+        "/* Generated by railtrack.fmu.native.fit_header from models/load_fits (one wheel) or "
+        "models/fits: do not edit. */",
+        "#ifndef RAILTRACK_FITS_H", "#define RAILTRACK_FITS_H", "",
+        f"#define RT_NP {N}", f"#define RT_PORT_VRS {8 * N - 6 if N > 1 else 0}",
+        f"#define RT_NX {nx}", f"#define RT_NX_ALL {max(nx, nx_all)}",
+        f"#define RT_MAX_BLOCKS {nb}", f"#define RT_NB_ALL {max(nb_all, 2 * nb)}",
+        f"#define RT_MAX_GRID {max_grid}", f"#define RT_N_FITS {len(flat)}",
+        f"#define RT_N_PADS {len(sets)}",
+        f"#define RT_DEFAULT_PAD {default}", f"#define RT_PAD_NAMES {_cstr(', '.join(pads))}",
+        f"#define RT_STATIC_LOAD_MIN {_c(lo)}", f"#define RT_STATIC_LOAD_MAX {_c(hi)}",
+        f"#define RT_FILTER_MAX {_c(FILTER_MAX)}",
+        f"#define RT_GUID_FMI2 {_cstr(guid2)}", f"#define RT_GUID_FMI3 {_cstr(guid3)}", "",
+        "typedef struct {",
+        "    int index, two;",
+        "    double a, b, B1[RT_NP], B2[RT_NP], C1[RT_NP], C2[RT_NP];",
+        "} rt_block;",
+        "/* one grid load of a pad: static_compliance = dw0/dF there (m/N), origin = o_j of the",
+        " * blend coordinate of the interval to the next grid load (0 for the last) */",
+        "typedef struct {",
+        "    const char *pad, *damping;",
+        "    double static_load, static_deflection[RT_NP], static_compliance, origin,",
+        "        position[RT_NP], band_low, band_high;",
+        "    int order, n_blocks;",
+        "    rt_block blocks[RT_MAX_BLOCKS];",
+        "} rt_fit;",
+        "/* a pad: its grid fits RT_FITS[first .. first + count - 1], increasing load; served on",
+        " * [load_min, load_max]; nominal = the parameter set's load (the start value) */",
+        "typedef struct {",
+        "    const char *pad;",
+        "    int first, count;",
+        "    double load_min, load_max, nominal;",
+        "} rt_pad;", "", "#ifdef RT_FITS_DATA",
+        "static const rt_pad RT_PADS[RT_N_PADS] = {"]
+    k = 0
+    for s in sets:
+        lines.append(f"    {{{_cstr(s['pad'])}, {k}, {len(s['fits'])}, {_c(s['load_min'])}, "
+                     f"{_c(s['load_max'])}, {_c(s['nominal'])}}},")
+        k += len(s["fits"])
+    lines += ["};", "static const rt_fit RT_FITS[RT_N_FITS] = {"]
+    k = 0
+    for s in sets:
+        origins = list(s["origins"]) + [0.0]
+        for i, d in enumerate(s["fits"]):
+            bl = blocks[k]
+            k += 1
+            lines.append(f"    /* pad {d['pad']}, static load {d['static_load']} N, parameter "
+                         f"set {str(d.get('parameter_digest', ''))[:16]} */")
+            w0 = np.broadcast_to(np.asarray(d["static_deflection"], dtype=float), (N,))
+            pos = np.asarray(d.get("positions", [0.0] * N), dtype=float)
+            lines.append(f"    {{{_cstr(d['pad'])}, {_cstr(d['damping'])}, "
+                         f"{_c(d['static_load'])}, {_arr(w0)}, "
+                         f"{_c(d.get('static_compliance', 0.0))}, {_c(origins[i])}, "
+                         f"{_arr(pos)}, {_c(d['band'][0])}, {_c(d['band'][1])}, "
+                         f"{int(d['order'])}, {len(bl)}, {{")
+            for b in bl:
+                lines.append(f"        {{{b.index}, {int(b.two)}, {_c(b.a)}, {_c(b.b)}, "
+                             f"{_arr(b.B1)}, {_arr(b.B2)}, {_arr(b.C1)}, {_arr(b.C2)}}},")
+            lines.append("    }},")
+    lines += ["};", "#endif", "", "#endif", ""]
+    return "\n".join(lines)
+
+
+# ---- model descriptions ------------------------------------------------------------------
+
+def _units_xml(version):
+    out = ["  <UnitDefinitions>"]
+    for name, base in UNITS.items():
+        attrs = " ".join(f'{k}="{v}"' for k, v in base.items())
+        out.append(f'    <Unit name="{name}"><BaseUnit {attrs}/></Unit>')
+    out.append("  </UnitDefinitions>")
+    return out
+
+
+def _log_categories():
+    return ["  <LogCategories>",
+            '    <Category name="logStatusError" description="errors and refused calls"/>',
+            '    <Category name="logStatusDiscard" description="refused steps"/>',
+            '    <Category name="logStatusWarning" description="the scheduled load left the '
+            'served range (once)"/>',
+            "  </LogCategories>"]
+
+
+def _start(name, sets):
+    medium = next((s for s in sets if s["pad"] == "medium"), sets[0])
+    name = name.partition("[")[0]  # port j of a multi-port FMU
+    return {"contact_force": medium["nominal"], "static_load": medium["nominal"],
+            "pad": medium["pad"], "contact_force_rate": 0.0, "contact_force_rate2": 0.0,
+            "contact_force_rate3": 0.0, "load_filter_frequency": 0.0}.get(name)
+
+
+def model_description(version, docs, guid, source_files, load_fits=None):
+    """``modelDescription.xml`` text of the native FMU, FMI ``version`` "2.0" or "3.0"
+    (``load_fits``: as :func:`fit_header`)."""
+    sets = pad_sets(docs, load_fits)
+    docs = [d for st in sets for d in st["fits"]]
+    nx = state_counts(sets)[0]
+    lo, hi = served_range(sets)
+    ident = NATIVE2_NAME if version == "2.0" else NATIVE3_NAME
+    desc = ("Track under one wheel (native C): UIC 60 rail on a nonhomogeneous two-layer "
+            "foundation (rail pad, sleeper mass, ballast), linearised about the static wheel "
+            "load; causal-damping state-space fit of the rail receptance, stepped exactly. "
+            "Valid 6-700 Hz, vertical, one wheel.")
+    if n_ports(docs) == 1 and lo < hi:
+        desc += (f" Any static_load from {lo:g} to {hi:g} N: the positive blend of the fits "
+                 "at the two neighbouring grid loads; load_filter_frequency > 0: "
+                 "load-scheduled co-simulation (the static curve under slow load changes).")
+    else:
+        desc += f" static_load {lo:g} N only (min = max)."
+    head = ['<?xml version="1.0" encoding="UTF-8"?>']
+    if version == "2.0":
+        files = "".join(f'<File name="{f}"/>' for f in source_files)
+        head += [f'<fmiModelDescription fmiVersion="2.0" modelName="{ident}" guid="{guid}" '
+                 f'description="{escape(desc)}" author="railtrack" version="0.1.0" '
+                 f'license="MIT" generationTool="railtrack build-fmu" '
+                 f'variableNamingConvention="flat" numberOfEventIndicators="0">',
+                 f'  <ModelExchange modelIdentifier="{ident}" canGetAndSetFMUstate="true" '
+                 f'canSerializeFMUstate="true" completedIntegratorStepNotNeeded="true">',
+                 f"    <SourceFiles>{files}</SourceFiles>", "  </ModelExchange>",
+                 f'  <CoSimulation modelIdentifier="{ident}" '
+                 f'canHandleVariableCommunicationStepSize="true" canInterpolateInputs="true" '
+                 f'maxOutputDerivativeOrder="0" canGetAndSetFMUstate="true" '
+                 f'canSerializeFMUstate="true">',
+                 f"    <SourceFiles>{files}</SourceFiles>", "  </CoSimulation>"]
+    else:
+        head += [f'<fmiModelDescription fmiVersion="3.0" modelName="{ident}" '
+                 f'instantiationToken="{guid}" description="{escape(desc)}" author="railtrack" '
+                 f'version="0.1.0" license="MIT" generationTool="railtrack build-fmu" '
+                 f'variableNamingConvention="flat">',
+                 f'  <ModelExchange modelIdentifier="{ident}" canGetAndSetFMUState="true" '
+                 f'canSerializeFMUState="true" completedIntegratorStepNotNeeded="true"/>',
+                 f'  <CoSimulation modelIdentifier="{ident}" '
+                 f'canHandleVariableCommunicationStepSize="true" canGetAndSetFMUState="true" '
+                 f'canSerializeFMUState="true" hasEventMode="false"/>']
+    head += _units_xml(version) + _log_categories()
+    head.append(f'  <DefaultExperiment startTime="0" stopTime="{STOP_TIME}" '
+                f'stepSize="{STEP_SIZE}"/>')
+    # (vr, xml) in model-variable order; FMI 2.0 indices are the 1-based positions
+    rows = []
+    N = n_ports(docs)
+    table, vr_time = port_variables(N)
+    vr_state0 = vr_time + 1
+    for vr, name, typ, caus, var, unit, text in table:
+        attrs = {}
+        initial = "calculated" if caus in ("output", "calculatedParameter") else None
+        start = _start(name, sets)
+        if unit:
+            attrs["unit"] = unit
+        if name == "static_load":
+            attrs["min"], attrs["max"] = repr(lo), repr(hi)
+        if name == "load_filter_frequency":
+            attrs["min"], attrs["max"] = "0.0", repr(FILTER_MAX)
+        if version == "3.0" and name.startswith("contact_force_rate"):
+            stem, sep, port = name.partition("[")
+            lower = {"contact_force_rate": "contact_force", "contact_force_rate2":
+                     "contact_force_rate", "contact_force_rate3": "contact_force_rate2"}[stem]
+            attrs["derivative"] = str(next(r[0] for r in table if r[1] == lower + sep + port))
+        rows.append((vr, name, typ, caus, var, initial, start, attrs, text))
+    states = [(vr_state0 + i, f"modal_state[{i + 1}]", "Real", "local", "continuous", "exact",
+               0.0, {}, f"modal state {i + 1} of the fit (model exchange: the states of the "
+               f"lower grid neighbour, then of the upper; 0 beyond the blend's order)")
+              for i in range(nx)]
+    ders = [(vr_state0 + nx + i, f"der(modal_state[{i + 1}])", "Real", "local", "continuous",
+             "calculated", None, {"derivative": None}, f"derivative of modal state {i + 1}")
+            for i in range(nx)]
+    rows += states + ders
+    index = {r[0]: k + 1 for k, r in enumerate(rows)}
+    if version == "3.0":
+        rows.insert(0, (vr_time, "time", "Float64", "independent", "continuous", None, None, {},
+                        "simulation time [s]"))
+    body = ["  <ModelVariables>"]
+    for vr, name, typ, caus, var, initial, start, attrs, text in rows:
+        attrs = dict(attrs)
+        if "derivative" in attrs and attrs["derivative"] is None:
+            state_vr = vr - nx
+            attrs["derivative"] = str(index[state_vr] if version == "2.0" else state_vr)
+        common = (f'name="{escape(name)}" valueReference="{vr}" description="{escape(text)}" '
+                  f'causality="{caus}" variability="{var}"')
+        if initial:
+            common += f' initial="{initial}"'
+        if version == "2.0":
+            tattrs = dict(attrs)
+            if start is not None:
+                tattrs["start"] = start if typ == "String" else repr(float(start))
+            if typ == "Real" and "unit" in tattrs:
+                pass
+            inner = " ".join(f'{k}="{escape(str(v))}"' for k, v in tattrs.items())
+            body.append(f"    <ScalarVariable {common}><{typ} {inner}/></ScalarVariable>")
+        else:
+            t3 = {"Real": "Float64", "Integer": "Int32"}.get(typ, typ)
+            if start is not None and typ != "String":
+                attrs["start"] = repr(float(start))
+            inner = " ".join(f'{k}="{escape(str(v))}"' for k, v in attrs.items())
+            if typ == "String" and start is not None:
+                body.append(f'    <String {common}><Start value="{escape(start)}"/></String>')
+            else:
+                body.append(f"    <{t3} {common} {inner}/>".replace("  />", " />"))
+    body.append("  </ModelVariables>")
+    by_name = {r[1]: r[0] for r in table}
+    sfx = [""] if N == 1 else [f"[{j}]" for j in range(1, N + 1)]
+    disp_vrs = [by_name["rail_displacement" + s] for s in sfx]
+    vel_vrs = [by_name["rail_velocity" + s] for s in sfx]
+    force_vrs = [by_name["contact_force" + s] for s in sfx]
+    out_vrs = sorted(disp_vrs + vel_vrs)
+    calc_vrs = [r[0] for r in table if r[3] == "calculatedParameter"]
+    der_vrs = [vr_state0 + nx + i for i in range(nx)]
+    state_vrs = [vr_state0 + i for i in range(nx)]
+    ms = ["  <ModelStructure>"]
+    if version == "2.0":
+        st = " ".join(str(index[v]) for v in state_vrs)
+        forces = " ".join(str(index[v]) for v in force_vrs)
+        deps = {**{v: st for v in disp_vrs}, **{v: f"{forces} {st}" for v in vel_vrs}}
+        ms += ["    <Outputs>"]
+        ms += [f'      <Unknown index="{index[v]}" dependencies="{deps[v]}"/>'
+               for v in sorted(deps, key=lambda v: index[v])]
+        ms += ["    </Outputs>", "    <Derivatives>"]
+        ms += [f'      <Unknown index="{index[v]}"/>' for v in der_vrs]
+        ms += ["    </Derivatives>", "    <InitialUnknowns>"]
+        ms += [f'      <Unknown index="{i}"/>'
+               for i in sorted(index[v] for v in out_vrs + calc_vrs + der_vrs)]
+        ms += ["    </InitialUnknowns>"]
+    else:
+        st = " ".join(str(v) for v in state_vrs)
+        forces = " ".join(map(str, force_vrs))
+        ms += [f'    <Output valueReference="{v}" dependencies="{st}"/>' if v in disp_vrs else
+               f'    <Output valueReference="{v}" dependencies="{forces} {st}"/>'
+               for v in out_vrs]
+        ms += [f'    <ContinuousStateDerivative valueReference="{v}"/>' for v in der_vrs]
+        ms += [f'    <InitialUnknown valueReference="{v}"/>'
+               for v in out_vrs + calc_vrs + der_vrs]
+    ms.append("  </ModelStructure>")
+    return "\n".join(head + body + ms + ["</fmiModelDescription>", ""])
+
+
+def build_description(source_files):
+    """FMI 3.0 ``sources/buildDescription.xml``."""
+    files = "\n".join(f'      <SourceFile name="{f}"/>' for f in source_files)
+    return ('<?xml version="1.0" encoding="UTF-8"?>\n<fmiBuildDescription fmiVersion="3.0">\n'
+            f'  <BuildConfiguration modelIdentifier="{NATIVE3_NAME}">\n'
+            '    <SourceFileSet language="C99">\n'
+            f"{files}\n    </SourceFileSet>\n"
+            '    <Library name="m"/>\n'
+            "  </BuildConfiguration>\n</fmiBuildDescription>\n")
+
+
+def _documentation(version, docs, load_fits=None):
+    sets = pad_sets(docs, load_fits)
+    lo, hi = served_range(sets)
+    docs = [d for st in sets for d in st["fits"]]
+    rows = "".join(f"<tr><td>{vr}</td><td>{n}</td><td>{c}</td><td>{u or ''}</td>"
+                   f"<td>{escape(t)}</td></tr>"
+                   for vr, n, _, c, _, u, t in port_variables(n_ports(docs))[0])
+    pads = ", ".join(sorted({d["pad"] for d in docs}))
+    loads = f"{lo:g}" if lo == hi else f"{lo:g} to {hi:g}"
+    return (f"<html><head><meta charset='utf-8'><title>RailTrack native FMU (FMI {version})"
+            "</title></head><body>"
+            f"<h1>RailTrack native FMU, FMI {version}: co-simulation and model exchange</h1>"
+            "<p>Vertical track dynamics under one wheel: the state-space fit of the causal rail "
+            "receptance, linearised about the static wheel load. Valid 6-700 Hz.</p>"
+            f"<p>Pads: {pads}. Static load served: {loads} N.</p>"
+            "<p>Co-simulation: the response to the force over each step is exact for the "
+            "fitted model when the force is the Taylor cubic F + F' s + F'' s^2/2 + F''' s^3/6 "
+            "given by contact_force and contact_force_rate, _rate2, _rate3 (or, FMI 2.0, "
+            "fmi2SetRealInputDerivatives); all rates 0 is a zero-order hold. Model exchange "
+            "ignores the rate inputs.</p>"
+            "<p>Any static_load in the range: the positive blend of the fits at the two "
+            "neighbouring grid loads (models/load_fits), static_deflection the cubic Hermite "
+            "curve through the grid's w0. load_filter_frequency > 0 (co-simulation only, "
+            "zero-order hold: the rate inputs must stay 0): the load-scheduled model "
+            "w = w0(Fm) + sum_i lam_i(Fm) y_i, y_i = alpha_i * (F - Fm), Fm the contact force "
+            "through a critically damped 2nd-order filter at that corner frequency.</p>"
+            "<table border='1'><tr><th>vr</th><th>name</th><th>causality</th><th>unit</th>"
+            f"<th>description</th></tr>{rows}</table></body></html>")
+
+
+# ---- build -------------------------------------------------------------------------------
+
+def _compile(cc, sources, include_dirs, target, extra=()):
+    cmd = [cc, *CFLAGS, "-shared", *extra, *(f"-I{d}" for d in include_dirs),
+           *map(str, sources), "-o", str(target), "-lm"]
+    try:
+        res = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    except FileNotFoundError:
+        raise RailtrackError(f"building the native FMU needs a C compiler: {cc!r} not found "
+                             "(install gcc, or set CC)") from None
+    if res.returncode != 0:
+        raise RailtrackError(f"compiling the native FMU failed ({' '.join(cmd)}):\n"
+                             f"{res.stderr.strip()}")
+
+
+def fmi_header_dir():
+    """fmpy's copy of the FMI 2.0 and 3.0 C headers."""
+    from ..extras import need
+    return Path(need("fmpy", "building the native FMUs").__path__[0]) / "c-code"
+
+
+def build_native(out, docs, src_dir, version="2.0", cross=True, load_fits=None):
+    """Build the native FMU for FMI ``version`` into folder ``out``; returns its path.
+
+    ``docs`` are the fit documents, ``src_dir`` the folder with the C sources; ``load_fits``
+    (one wheel) the load-fits documents of the pads, which then replace ``docs``: the FMU
+    serves every load of their range (:func:`pad_sets`). The archive is
+    assembled in a temporary folder and moved into place only when complete.
+    """
+    src_dir = Path(src_dir)
+    ident = NATIVE2_NAME if version == "2.0" else NATIVE3_NAME
+    sources = C_SOURCES[version]
+    missing = [f for f in sources + HEADERS if not (src_dir / f).is_file()]
+    if missing:
+        raise RailtrackError(f"native FMU sources missing in {src_dir}: {', '.join(missing)}")
+    code = b"".join((src_dir / f).read_bytes() for f in sources + HEADERS)
+    sets = pad_sets(docs, load_fits)
+    seed = hashlib.sha256(code + repr([(s["load_min"], s["load_max"], s["origins"], [
+        (d["pad"], d["static_load"], d["A"], d["B"], d["C"], d["static_deflection"],
+         d.get("static_compliance")) for d in s["fits"]]) for s in sets]).encode())
+    guid2 = "{" + str(uuid.UUID(bytes=seed.digest()[:16])) + "}"
+    guid3 = "{" + str(uuid.UUID(bytes=seed.digest()[16:32])) + "}"
+    guid = guid2 if version == "2.0" else guid3
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="railtrack_native_") as tmp:
+        root = Path(tmp) / ident
+        srcs = root / "sources"
+        srcs.mkdir(parents=True)
+        for f in sources + HEADERS:
+            shutil.copy2(src_dir / f, srcs / f)
+        (srcs / "railtrack_fits.h").write_text(fit_header(docs, guid2, guid3, load_fits))
+        hdr = fmi_header_dir()
+        for f in FMI_HEADERS[version]:
+            shutil.copy2(hdr / f, srcs / f)
+        if version == "3.0":
+            (srcs / "buildDescription.xml").write_text(build_description(sources))
+        (root / "modelDescription.xml").write_text(
+            model_description(version, docs, guid, sources, load_fits), encoding="utf-8")
+        if n_ports(docs) > 1:  # a multi-port FMU names its fit (parameters, positions)
+            (root / "resources" / "railtrack_fits").mkdir(parents=True)
+            (root / "resources" / "railtrack_fits" / "bogie.json").write_text(
+                json.dumps(docs[0]))
+        (root / "documentation").mkdir()
+        (root / "documentation" / "index.html").write_text(_documentation(version, docs, load_fits),
+                                                           encoding="utf-8")
+        linux, win = PLATFORMS[version]
+        (root / "binaries" / linux).mkdir(parents=True)
+        _compile(os.environ.get("CC", "cc"), [srcs / f for f in sources], [srcs],
+                 root / "binaries" / linux / f"{ident}.so", ["-fPIC"])
+        if cross and shutil.which(MINGW):
+            (root / "binaries" / win).mkdir(parents=True)
+            _compile(MINGW, [srcs / f for f in sources], [srcs],
+                     root / "binaries" / win / f"{ident}.dll", ["-static-libgcc"])
+        archive = Path(tmp) / f"{ident}.fmu"
+        with zipfile.ZipFile(archive, "w", zipfile.ZIP_DEFLATED) as z:
+            for path in sorted(root.rglob("*")):
+                if path.is_file():
+                    z.write(path, path.relative_to(root).as_posix())
+        target = out / f"{ident}.fmu"
+        partial = target.with_suffix(".fmu.tmp")
+        shutil.move(str(archive), str(partial))
+        partial.replace(target)
+    return target

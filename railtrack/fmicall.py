@@ -56,7 +56,8 @@ class FastFMI2:
     slave : fmpy.fmi2.FMU2Slave
         Instantiated (``slave.instantiate()`` done) and normally initialised; it keeps
         owning the instance (``terminate``/``freeInstance`` stay the caller's, after
-        :meth:`free_state`).
+        :meth:`free_state`; ``slave.freeInstance()`` frees a saved state itself and
+        disarms this object: any later call raises :class:`~railtrack.errors.RailtrackError`).
     inputs : sequence of int, length n_in
         Value references of the Real inputs that :meth:`step` sets, in the order of
         ``values``.
@@ -113,6 +114,25 @@ class FastFMI2:
         self._state = c_void_p()
         self._state_ref = byref(self._state)
         self.fresh_state = bool(fresh_state)
+        # fmpy's freeInstance frees the instance and unloads the library but keeps the
+        # pointers: a later call here would jump into unmapped code (segfault). Hook it (on
+        # this slave object only) to free the saved state first and then disarm this object.
+        free_instance = slave.freeInstance
+
+        def _free_instance_hook():
+            if self._state:
+                self.free_state()
+            self._disarm()
+            free_instance()
+
+        slave.freeInstance = _free_instance_hook
+
+    def _disarm(self):
+        def freed(*args):
+            raise RailtrackError("FastFMI2: the FMU instance was freed (freeInstance); make "
+                                 "a new FastFMI2 for a new instance")
+        self._set = self._do = self._get = freed
+        self._get_state = self._set_state = self._free = freed
 
     def step(self, t, h, values):
         """Set the inputs, step ``[t, t + h]``, return the outputs at ``t + h``.

@@ -128,3 +128,43 @@ def test_bad_arguments(fmus):
             FastFMI2(object(), [0], [1])
     finally:
         inst.close(fast)
+
+
+@pytest.mark.parametrize("kind", ["native", "python"])
+def test_use_after_free_instance_raises_not_crashes(fmus, kind):
+    """fmpy's freeInstance unloads the library; FastFMI2 calls after it must raise (they
+    jumped into unmapped code: segfault), and a state still saved is freed with the instance.
+    Run in a subprocess so that a regression shows as a crash of that process only."""
+    import subprocess
+    import sys
+    code = f"""
+import sys
+sys.path.insert(0, {str(__import__('pathlib').Path(__file__).parent)!r})
+from test_fmicall import Instance, INPUTS, OUTPUTS
+from railtrack.errors import RailtrackError
+from railtrack.fmicall import FastFMI2
+inst = Instance({str(fmus[kind])!r}, "freed")
+fast = FastFMI2(inst.fmu, inst.refs(INPUTS[:1]), inst.refs(OUTPUTS), fresh_state=inst.python)
+w, _ = fast.step(0.0, 1e-4, [1.1e5])
+fast.save_state()
+inst.fmu.terminate()
+inst.fmu.freeInstance()  # with a state saved: freed by the hook, not leaked or crashed
+for call in (lambda: fast.step(1e-4, 1e-4, [1.1e5]), fast.save_state, fast.restore_state,
+             fast.free_state):
+    try:
+        call()
+    except RailtrackError as exc:
+        print("raised:", exc)
+    else:
+        print("no error")
+"""
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 0, f"status {r.returncode}, stderr: {r.stderr[-500:]}"
+    freed = ("raised: FastFMI2: the FMU instance was freed (freeInstance); make a new "
+             "FastFMI2 for a new instance")
+    # step and save_state refused; the saved state went with the instance (restore refused,
+    # free_state has nothing left to free)
+    assert r.stdout.strip().splitlines() == [
+        freed, freed, "raised: restore_state before save_state: no FMU state saved",
+        "no error"], r.stdout

@@ -83,7 +83,10 @@ def served_load(params, pad, load=None):
     doc = read_load_fits(params, pad)
     lo, hi = float(doc["load_min"]), float(doc["load_max"])
     if not lo <= F <= hi:
-        raise ParameterError(f"--load {F:.6g} N is outside the loads served with pad {pad!r}: "
+        shown = f"{F:.6g}"
+        if lo <= float(shown) <= hi:  # just beyond an end: 6 digits would show the end itself
+            shown = repr(F)
+        raise ParameterError(f"--load {shown} N is outside the loads served with pad {pad!r}: "
                              f"allowed {lo:.6g} to {hi:.6g} N")
     return F
 

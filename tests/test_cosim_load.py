@@ -211,3 +211,19 @@ def test_a_default_fmu_built_before_the_load_range_is_rebuilt(tmp_path, monkeypa
         assert track.static_load == LOAD
     finally:
         track.close()
+
+
+@pytest.mark.parametrize("end, offset", [("load_max", 1e-4), ("load_min", -1e-7)])
+def test_load_just_beyond_an_end_is_shown_as_given(capsys, params, end, offset):
+    """A load a hair beyond an end must not be printed as the end itself ('--load 142500 N
+    is outside ... allowed 20000 to 142500 N' contradicted itself)."""
+    doc = read_load_fits(params, "medium")
+    load = doc[end] + offset
+    out = "/nonexistent-dir-review/s.csv"
+    assert main(["simulate", "--pad", "medium", "--load", repr(load), "--out", out,
+                 "--roughness", "harmonic", "--frequency", "100", "--duration", "0.01"]) == 2
+    o, err = capsys.readouterr()
+    assert o == "" and len(err.splitlines()) == 1, err
+    assert err.startswith(f"railtrack: error: --load {load!r} N is outside the loads served "
+                          f"with pad 'medium': allowed {doc['load_min']:.6g} to "
+                          f"{doc['load_max']:.6g} N"), err

@@ -309,7 +309,9 @@ def check_outputs(out):
 
 def _check_meta(out, settings, has_rows):
     meta = _meta_path(out)
-    if meta.exists():
+    # a settings file whose table was removed describes no rows: start afresh (it said
+    # "OUT was made with other settings" of an OUT that does not exist)
+    if meta.exists() and (has_rows or out.exists()):
         old = json.loads(meta.read_text())
         old.pop(MARKER, None)
         if old != settings.to_dict():

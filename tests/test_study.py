@@ -173,6 +173,21 @@ def test_settings_mismatch_and_bad_input(params, tmp_path):
         run_study(params, 0, tmp_path / "b.csv", StudySettings(), serial=True)
 
 
+def test_settings_file_of_a_removed_table_does_not_block_a_new_study(params, tmp_path):
+    """Removing the table to start again with other settings (e.g. another --load-range)
+    must work: the settings file left beside it describes no rows."""
+    path = tmp_path / "a.csv"
+    run_study(params, 1, path, StudySettings(seed=1), serial=True)
+    path.unlink()
+    rows, computed, reused = run_study(params, 1, path, StudySettings(seed=2), serial=True)
+    assert (computed, reused) == (1, 0)
+    meta = json.loads(path.with_suffix(".meta.json").read_text())
+    assert meta["seed"] == 2
+    # with the table present the mismatch is still refused
+    with pytest.raises(ParameterError, match=r"made with other settings \(seed\)"):
+        run_study(params, 1, path, StudySettings(seed=3), serial=True)
+
+
 @pytest.mark.parametrize("argv,needle", [
     (["--samples", "0"], "--samples must be an integer in 1..100000"),
     (["--samples", "-3"], "--samples must be an integer in 1..100000"),

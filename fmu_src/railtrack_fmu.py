@@ -569,6 +569,12 @@ class RailTrack(Fmi2Slave):
             if bad:
                 error = (f"{self._port_name('contact_force', bad[0])} must be finite, got "
                          f"{self._uin[bad[0]]!r}")
+            elif self._sched is not None:  # the outputs at rest under the force the host set
+                self._out = list(self._sched.outputs(self._xf, self._x, self._uin[0]))
+            else:  # w0 and the force's direct feed-through to the velocity, as in each step
+                track = self._active
+                dF = np.asarray(self._uin[:N], dtype=float) - track.static_load
+                self._out = track.w0.tolist() + track.CB.dot(dF).tolist()
         if error:
             self.log(error, Fmi2Status.error, _ERROR_CATEGORY)
             # PythonFMU reports a raised exception as fmi2Fatal: the only non-OK status here

@@ -726,7 +726,7 @@ def cmd_study(args):
                                  "plot", "width", "seed", "damping", "engine", "load_range")}
     brief["roughness"] = rdoc["name"]
     emit(args, {**brief, "summary_file": str(out.with_suffix(".summary.json"))},
-         "\n".join(f"{k}: {v}" for k, v in brief.items()))
+         "\n".join(f"{k}: {v}" for k, v in {**brief, "load_range": load_text}.items()))
 
 
 def cmd_figures(args):

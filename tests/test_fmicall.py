@@ -142,7 +142,7 @@ import sys
 sys.path.insert(0, {str(__import__('pathlib').Path(__file__).parent)!r})
 from test_fmicall import Instance, INPUTS, OUTPUTS
 from railtrack.errors import RailtrackError
-from railtrack.fmicall import FastFMI2
+from railtrack.fmu.fmicall import FastFMI2
 inst = Instance({str(fmus[kind])!r}, "freed")
 fast = FastFMI2(inst.fmu, inst.refs(INPUTS[:1]), inst.refs(OUTPUTS), fresh_state=inst.python)
 w, _ = fast.step(0.0, 1e-4, [1.1e5])

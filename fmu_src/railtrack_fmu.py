@@ -699,6 +699,7 @@ class RailTrack(Fmi2Slave):
             for vr, value in zip(vrs, values):
                 if vr in keep:
                     self.vars[vr].setter(value)
+            self._preview()
             return
         if not self._initialised:
             self._force_set = True
@@ -708,6 +709,14 @@ class RailTrack(Fmi2Slave):
         for vr, value in zip(vrs, values):
             if vr in keep:
                 self.vars[vr].setter(value)
+        self._preview()
+
+    def _preview(self):
+        """Before exit-initialisation: the calculated values and outputs (at rest) of the
+        parameters set so far, as a host may read them in initialisation mode; a value that
+        is not served leaves the last accepted ones (exit-initialisation reports it)."""
+        if not self._initialised and not self._load_error:
+            self._select()
 
     def get_real(self, vrs):
         if vrs == self._vr_out:

@@ -765,7 +765,10 @@ int rt_get_real(rt_instance *m, unsigned vr, double *value)
     case RT_P_FORCE: case RT_P_RATE1: case RT_P_RATE2: case RT_P_RATE3:
         *value = m->d.u[kind][port];
         return RT_OK;
-    case RT_P_DISP: *value = m->d.disp[port]; return RT_OK;
+    case RT_P_DISP:
+        /* before exit-initialisation: at rest under the static_load set so far */
+        *value = m->pad ? m->d.disp[port] : static_curve(pad, F, port, NULL);
+        return RT_OK;
     case RT_P_VEL: *value = m->d.vel[port]; return RT_OK;
     case RT_P_POSITION: *value = f->position[port]; return RT_OK;
     case RT_P_DEFLECTION: *value = static_curve(pad, F, port, NULL); return RT_OK;

@@ -50,3 +50,29 @@ def test_initial_velocity_has_the_force_feed_through(fmus, kind, f_filter):
     assert abs(v_init - v_other) <= 1e-12 * abs(v_step), \
         f"initial velocity {kind} {v_init!r}, the other kind {v_other!r} m/s"
     assert abs(w_init - w_step) <= 1e-9 * abs(w_step), (w_init, w_step)
+
+
+@pytest.mark.parametrize("kind", ["python", "native"])
+def test_initialisation_mode_shows_the_load_set_so_far(fmus, kind):
+    """A host may read calculated values and outputs in initialisation mode (to place its
+    wheel, say): after setting pad and static_load they are those of that load, the same
+    as after exit-initialisation (at rest: rail_displacement = static_deflection), not the
+    start values' 100 kN."""
+    md = read_model_description(str(fmus[kind]))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmus[kind])),
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="initmode")
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    names = ["rail_displacement", "static_deflection"]
+    at_start = fmu.getReal([vr[n] for n in names])
+    fmu.setString([vr["pad"]], ["stiff"])
+    fmu.setReal([vr["static_load"]], [55e3])
+    in_init = fmu.getReal([vr[n] for n in names]) + fmu.getInteger([vr["fit_order"]])
+    fmu.exitInitializationMode()
+    after = fmu.getReal([vr[n] for n in names]) + fmu.getInteger([vr["fit_order"]])
+    fmu.terminate()
+    fmu.freeInstance()
+    assert abs(after[0] / at_start[0] - 1) > 0.2, (at_start, after)  # 55 kN is not 100 kN
+    assert in_init == after, f"{kind}: in initialisation mode {in_init}, after {after}"

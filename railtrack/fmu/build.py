@@ -24,6 +24,7 @@ from ..errors import RailtrackError
 from ..extras import need
 from ..statespace.fits import bogie_layout, load_bogie_fit, load_fit
 from ..statespace.loadfits import read_load_fits
+from .native import served_range
 from ..resources import FMU_BUILD_DIR, FMU_SRC
 from ..track.parameters import PAD_NAMES, load_parameters
 
@@ -116,13 +117,6 @@ def compact_load_fits(doc):
     out = {k: doc[k] for k in keep}
     out["grid"] = [{k: g[k] for k in _GRID_KEYS} for g in doc["grid"]]
     return out
-
-
-def served_range(load_docs):
-    """``(min, max)`` of ``static_load`` (N) that every pad serves: the largest
-    ``load_min`` and the smallest ``load_max`` of the load-fits documents."""
-    return (max(float(d["load_min"]) for d in load_docs),
-            min(float(d["load_max"]) for d in load_docs))
 
 
 def build_fmu(out=DEFAULT_OUT, params_path=None, positions=None):

@@ -247,8 +247,10 @@ def state_counts(sets):
 
 
 def served_range(sets):
-    """``(min, max)`` of ``static_load`` (N): a load every pad serves."""
-    return max(s["load_min"] for s in sets), min(s["load_max"] for s in sets)
+    """``(min, max)`` of ``static_load`` (N) that every pad serves: the largest ``load_min``
+    and the smallest ``load_max`` of ``sets`` (:func:`pad_sets`, or load-fits documents)."""
+    return (max(float(s["load_min"]) for s in sets),
+            min(float(s["load_max"]) for s in sets))
 
 
 def fit_header(docs, guid2, guid3, load_fits=None):

@@ -149,18 +149,22 @@ def _same_fits(path, params):
     return True
 
 
+def _static_load_range(md):
+    """``(min, max)`` of ``static_load`` (N) that an FMU's model description publishes (its
+    start value for a missing bound)."""
+    sl = next(v for v in md.modelVariables if v.name == "static_load")
+    return tuple(float(b) if b is not None else float(sl.start) for b in (sl.min, sl.max))
+
+
 def _serves_load_range(path):
     """Whether the FMU publishes a range of static loads (min < max: built since the
     load-grid fits; an older build serves the parameter set's load only)."""
+    from fmpy import read_model_description
     try:
-        with zipfile.ZipFile(path) as z:
-            md = z.read("modelDescription.xml").decode("utf-8", "replace")
-    except (OSError, KeyError, zipfile.BadZipFile):
+        lo, hi = _static_load_range(read_model_description(str(path)))
+    except Exception:  # unreadable or foreign: not a current build, so it is rebuilt
         return False
-    m = re.search(r'name="static_load".*?<Real([^>]*)>', md, re.S)
-    lo = m and re.search(r'min="([^"]+)"', m.group(1))
-    hi = m and re.search(r'max="([^"]+)"', m.group(1))
-    return bool(lo and hi and float(lo.group(1)) < float(hi.group(1)))
+    return lo < hi
 
 
 def _fmi2_cosimulation(path):
@@ -269,9 +273,7 @@ class TrackFMU:
             prefix="railtrack_fmu_", dir=_safe_temp_root()))
         vr = {v.name: v.valueReference for v in md.modelVariables}
         if static_load is not None:
-            sl = next(v for v in md.modelVariables if v.name == "static_load")
-            lo = float(sl.min) if sl.min is not None else float(sl.start)
-            hi = float(sl.max) if sl.max is not None else float(sl.start)
+            lo, hi = _static_load_range(md)
             if not lo <= static_load <= hi:
                 raise RailtrackError(
                     f"the FMU {path} serves static_load {lo:.6g} to {hi:.6g} N, not "

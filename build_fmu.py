@@ -28,7 +28,7 @@ def main(argv=None):
             from railtrack.frequency.multiwheel import wheel_positions
             x = wheel_positions(args.wheels, args.spacing, None if args.positions is None
                                 else args.positions.split(","))
-        from railtrack.cli_checks import check_fmu_outputs
+        from railtrack.cli.checks import check_fmu_outputs
         from railtrack.fmu.build import default_out
         positions = x if x is not None and x.size > 1 else None
         check_fmu_outputs(args.out if args.out is not None else default_out(positions))

@@ -529,7 +529,8 @@ def modules():
     user-facing modules on top, then the shared utilities; by name within each."""
     import railtrack
     names = [m.name for m in pkgutil.walk_packages(railtrack.__path__, "railtrack.")
-             if m.name.split(".")[1] not in ("fmu_src", "models")]
+             if m.name.split(".")[1] not in ("fmu_src", "models")
+             and not m.name.endswith(".__main__")]  # importing it runs the command line
     packages = {m.name for m in pkgutil.walk_packages(railtrack.__path__, "railtrack.")
                 if m.ispkg}
     utilities = {"errors", "units", "outputs", "resources", "extras"}

@@ -66,7 +66,7 @@ MUTATIONS = [
  ("causal-layers-swapped", "track/parameters.py", "pd = LayerDamping(pd.eta, pd.f_viscous, causal[0])", "pd = LayerDamping(pd.eta, pd.f_viscous, causal[1])", "tests/test_damping.py -k closed_forms"),
  ("study-row-ballast-fit", "study.py", "fit = variant.pad_fit.law", "fit = variant.ballast_fit.law", "tests/test_study.py -k drawn"),
  ("mixedpad-drift-term-dropped", "track/characteristics.py", "return cs + th * (ct - cs) + dth * (ut - us)", "return cs + th * (ct - cs)", "tests/test_characteristics.py -k mixed"),
- ("cli-json-conj", "cli.py", '"imag": z.imag.tolist()}', '"imag": (-z.imag).tolist()}', "tests/test_cli.py -k 'receptance or frf'"),
+ ("cli-json-conj", "cli/output.py", '"imag": z.imag.tolist()}', '"imag": (-z.imag).tolist()}', "tests/test_cli.py -k 'receptance or frf'"),
  ("closed-loop-sign", "statespace/siso.py", "A[n + 1, :n] = k_contact * ss.C / wheel_mass", "A[n + 1, :n] = -k_contact * ss.C / wheel_mass", "tests/test_statespace.py -k closed_loop"),
  ("re-mobility-sign", "statespace/siso.py", "return (-omega * ss(1j * omega).imag)", "return (omega * ss(1j * omega).imag)", "tests/test_statespace.py -k 'narrow or stable_passive'"),
  ("fit-core-weight-1", "statespace/siso.py", "w = 1 / np.abs(a_all) * np.where((f_all >= 6) & (f_all <= 700), core_weight, 1.0)", "w = 1 / np.abs(a_all) * np.where((f_all >= 6) & (f_all <= 700), 1.0, 1.0)", "tests/test_statespace.py -k committed"),

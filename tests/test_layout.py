@@ -1,5 +1,8 @@
 """The package's layering (README, "Development"): a module imports only from its own layer
-or lower ones, and the FMU slave sources import nothing of railtrack.
+or lower ones, and the FMU slave sources import nothing of railtrack. Inside the command
+line package ``railtrack/cli/`` (the top layer, one module per command group) there is no
+import circle and no module imports another's private (underscore) names; no module of the
+package passes the size limit.
 
 Read from the source text (ast), so a lazy import inside a function counts as well.
 """
@@ -13,8 +16,11 @@ PKG = ROOT / "railtrack"
 # lowest first; the shared utilities sit below everything, the user-facing modules on top
 UTILITIES = {"errors", "units", "outputs", "resources", "extras"}
 LAYERS = ["track", "frequency", "statespace", "fmu", "timedomain"]
-TOP = {"study", "plots", "plots_bogie", "plots_discrete", "cli", "cli_wheels", "cli_discrete",
-       "cli_spectra", "cli_checks", "cli_rolling", "__init__"}
+TOP = {"study", "plots", "plots_bogie", "plots_discrete", "cli", "__init__"}
+MAX_LINES = 700
+"""Size limit of a module (lines; the rule is "past ~600 lines split along seams")."""
+OVER_THE_LIMIT = {"timedomain/cosim.py"}
+"""Modules still past :data:`MAX_LINES`, each with its split under way (issue 22)."""
 
 
 def layer_of(dotted):
@@ -78,3 +84,62 @@ def test_the_fmu_sources_import_nothing_of_railtrack():
         names = [a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names]
         names += [n.module or "" for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)]
         assert not [n for n in names if n.split(".")[0] == "railtrack"], p
+
+
+def _import_froms(path, dotted):
+    """``(target, names)`` of every ``from ... import`` of railtrack in the file (lazy too)."""
+    package = dotted.split(".") if path.name == "__init__.py" else dotted.split(".")[:-1]
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and node.level:
+            base = package[:len(package) - (node.level - 1)]
+            yield ".".join(base + (node.module.split(".") if node.module else [])), \
+                [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and (node.module or "").split(".")[0] == "railtrack":
+            yield ".".join(node.module.split(".")[1:]), [a.name for a in node.names]
+
+
+CLI = [(p, d) for p, d in modules() if d == "cli" or d.startswith("cli.")]
+
+
+def test_the_cli_is_a_package_of_command_groups():
+    names = {d for _, d in CLI}
+    assert {"cli", "cli.parser", "cli.physics", "cli.fit", "cli.timedomain", "cli.study",
+            "cli.build", "cli.output", "cli.checks"} <= names, names
+    assert not list(PKG.glob("cli_*.py")), "the command line lives in railtrack/cli/"
+
+
+@pytest.mark.parametrize("path,dotted", CLI, ids=lambda x: str(x))
+def test_no_cli_module_imports_a_private_name_of_another(path, dotted):
+    private = [f"{target}.{n}" for target, names in _import_froms(path, dotted)
+               for n in names if n.startswith("_") and not n.startswith("__")]
+    assert not private, f"railtrack.{dotted} imports private names: {private}"
+
+
+def test_the_cli_modules_import_no_circle():
+    graph = {d: {t for t in imports_of(p, d) if t in dict(map(reversed, CLI))}
+             for p, d in CLI}
+    done, stack = set(), []
+
+    def visit(node):
+        if node in stack:
+            raise AssertionError("import circle: " + " -> ".join(
+                stack[stack.index(node):] + [node]))
+        if node in done:
+            return
+        stack.append(node)
+        for t in sorted(graph[node]):
+            visit(t)
+        stack.pop()
+        done.add(node)
+
+    for node in sorted(graph):
+        visit(node)
+
+
+@pytest.mark.parametrize("path,dotted", list(modules()), ids=lambda x: str(x))
+def test_a_module_is_within_the_size_limit(path, dotted):
+    rel = path.relative_to(PKG).as_posix()
+    n = len(path.read_text().splitlines())
+    if rel in OVER_THE_LIMIT:
+        pytest.skip(f"{rel}: {n} lines, being split")
+    assert n <= MAX_LINES, f"railtrack/{rel} has {n} lines, more than {MAX_LINES}: split it"

@@ -2,16 +2,16 @@
 (:func:`provenance`), warnings for results outside the model (:func:`warn`, the
 ``warnings`` key), refusals of options that change nothing and of inputs outside the
 model's limits, Ctrl-C while an FMU runs (:class:`Deferred`), and the FMU files a build
-may replace (:func:`check_fmu_outputs`). Used by :mod:`railtrack.cli` and
-:mod:`railtrack.cli_wheels`.
+may replace (:func:`check_fmu_outputs`). Used by the command modules of
+:mod:`railtrack.cli`.
 """
 import sys
 from pathlib import Path
 
 import numpy as np
 
-from .errors import ParameterError
-from .outputs import check_file
+from ..errors import ParameterError
+from ..outputs import check_file
 
 __all__ = ["MAX_SPEED_KMH", "MAX_ROUGHNESS", "warn", "warnings_of", "provenance",
            "provenance_line", "add_missing", "check_rail_deflection", "check_dynamic_force",
@@ -187,9 +187,9 @@ def check_fmu_outputs(out, names=None, identity=None):
     identifier) must be FMUs railtrack built: checked before the work, a user's file is
     never replaced."""
     if names is None:
-        from .fmu.build import FMU_NAME
-        from .fmu.native import NATIVE2_NAME, NATIVE3_NAME
-        from .timedomain.cosim import fmu_identity as identity
+        from ..fmu.build import FMU_NAME
+        from ..fmu.native import NATIVE2_NAME, NATIVE3_NAME
+        from ..timedomain.cosim import fmu_identity as identity
         names = (FMU_NAME, f"{NATIVE2_NAME}.fmu", f"{NATIVE3_NAME}.fmu")
     for name in names:
         path = Path(out) / name

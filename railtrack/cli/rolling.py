@@ -1,12 +1,15 @@
 """Command line of the wheel rolling over the sleepers (docs/model.md section 12):
 ``build-fmu --support discrete [--beam B]``, ``simulate --support discrete`` and
-``compare --support discrete``. The caller passes its output helper ``emit``; the other
-helpers of :mod:`railtrack.cli` are imported inside the functions (no import circle)."""
+``compare --support discrete``. The caller passes its output helper ``emit``."""
 import json
 
 import numpy as np
 
-from .errors import ParameterError, require
+from ..errors import ParameterError, require
+from ..outputs import MARKER, check_file, check_folder, is_marked_json, marked, write_atomic
+from .common import checked_seed, params_of, progress_bar, roughness_psd, run_steps, speed_of
+from .output import log
+from .runs import emit_run, is_sidecar, report_chosen_step, roughness_of
 
 __all__ = ["build_bay", "simulate", "compare"]
 
@@ -18,8 +21,8 @@ def _beam(args):
 
 def build_bay(args, emit):
     """``build-fmu --support discrete``: the three bay FMUs."""
-    from .cli_checks import check_fmu_outputs
-    from .fmu.bay import BAY2_NAME, BAY3_NAME, BAY_PY_NAME, build_bay_fmus, bay_fmu_identity, \
+    from .checks import check_fmu_outputs
+    from ..fmu.bay import BAY2_NAME, BAY3_NAME, BAY_PY_NAME, build_bay_fmus, bay_fmu_identity, \
         default_bay_out
     beam = _beam(args)
     check_fmu_outputs(args.out or default_bay_out(beam),
@@ -30,10 +33,9 @@ def build_bay(args, emit):
 
 def _setup(args):
     """Parameters, beam, speed (m/s), bay fits and the FMU path of a rolling run."""
-    from .cli import _params, _speed, log
-    from .fmu.bay import ensure_bay_fmu
-    from .statespace.bayfiles import bay_fits_of, read_bay_fits
-    p = _params(args)
+    from ..fmu.bay import ensure_bay_fmu
+    from ..statespace.bayfiles import bay_fits_of, read_bay_fits
+    p = params_of(args)
     beam = _beam(args)
     if getattr(args, "load", None) is not None and args.load != p.load:
         raise ParameterError(f"--load {args.load:g} N: the bay fits are made at the parameter "
@@ -42,7 +44,7 @@ def _setup(args):
             "--support discrete (the rolling track is the bay FMU)")
     require(getattr(args, "bay_position", 0.0) in (None, 0.0), "--bay-position: a rolling "
             "wheel starts above a sleeper; its position is V t")
-    speed = _speed(args, p)
+    speed = speed_of(args, p)
     fits = bay_fits_of(read_bay_fits(p, args.pad, beam))
     return p, beam, speed, fits, lambda: ensure_bay_fmu(p, beam, args.fmu, log)
 
@@ -50,34 +52,32 @@ def _setup(args):
 def simulate(args, emit):
     """``simulate --support discrete``: the wheel rolls at ``--speed`` (wheel_position = V t)."""
     from pathlib import Path
-    from .cli import (MARKER, _chosen_step, _is_sidecar, _progress_bar, _roughness, _steps,
-                      check_file, emit_run, log)
-    from .timedomain.rolling import NoRoughness, RollingTrackFMU, rolling_step, \
+    from ..timedomain.rolling import NoRoughness, RollingTrackFMU, rolling_step, \
         simulate_rolling
     p, beam, speed, fits, fmu = _setup(args)
     out = Path(args.out)
     if out.suffix != ".csv":
         raise ParameterError(f"--out must name a .csv file, got {args.out}")
-    check_file(out, "--out", lambda c: _is_sidecar(c.with_suffix(".json")), "a simulate table")
-    check_file(out.with_suffix(".json"), "--out", _is_sidecar, "a simulate sidecar")
+    check_file(out, "--out", lambda c: is_sidecar(c.with_suffix(".json")), "a simulate table")
+    check_file(out.with_suffix(".json"), "--out", is_sidecar, "a simulate sidecar")
     if args.roughness == "none":
         rough, rmeta, rdoc = NoRoughness(), {}, {"name": "none", "model": "smooth rail, r = 0"}
     else:
-        rough, rmeta, rdoc = _roughness(args, p, speed, args.step)
+        rough, rmeta, rdoc = roughness_of(args, p, speed, args.step)
     args.tolerance = 0.01 if args.tolerance is None else args.tolerance
     args.step, info = rolling_step(fits, p, speed, args.step, args.scheme, args.tolerance,
                                    rough)
-    _chosen_step(args, info)
-    n = _steps(args.duration, args.step)
+    report_chosen_step(args, info)
+    n = run_steps(args.duration, args.step)
     if args.roughness == "random" and info["step_chosen"]:
-        rough, rmeta, rdoc = _roughness(args, p, speed, args.step)
+        rough, rmeta, rdoc = roughness_of(args, p, speed, args.step)
     ramp = args.ramp if args.ramp is not None else (
         0.05 if args.roughness in ("random", "profile") else 0.0)
     if not (np.isfinite(ramp) and ramp >= 0):
         raise ParameterError(f"--ramp must be finite and >= 0 s, got {args.ramp}")
     path = fmu()
     track = RollingTrackFMU(path, args.pad, speed)
-    update, close = _progress_bar(args, n, "simulate")
+    update, close = progress_bar(args, n, "simulate")
     try:
         run = simulate_rolling(track, p, fits, rough, args.duration, speed, args.step,
                                args.scheme, update, ramp, args.output_interval,
@@ -115,12 +115,10 @@ def simulate(args, emit):
 def compare(args, emit):
     """``compare --support discrete``: bands to 2.5 kHz, the parametric part apart."""
     from pathlib import Path
-    from .cli import _psd, _seed, _write_atomic, log
-    from .outputs import check_file, check_folder, is_marked_json, marked
-    from .timedomain.rolling_compare import compare_rolling
+    from ..timedomain.rolling_compare import compare_rolling
     p, beam, speed, fits, fmu = _setup(args)
-    _seed(args)
-    psd, rdoc = _psd(args, p)
+    checked_seed(args)
+    psd, rdoc = roughness_psd(args, p)
     out = check_folder(args.out or "results", "--out")
     target = out / f"compare_discrete_{args.pad}_{beam}.json"
     check_file(target, "--out", lambda f: is_marked_json(f, "compare discrete"),
@@ -130,7 +128,7 @@ def compare(args, emit):
                           log=log)
     doc["roughness_source"] = rdoc
     doc["files"] = [str(target)]
-    _write_atomic(Path(target), lambda t: t.write_text(json.dumps(marked("compare discrete",
+    write_atomic(Path(target), lambda t: t.write_text(json.dumps(marked("compare discrete",
                                                                          doc), indent=1)))
     q = "contact_force_rms"
     rows = [f"{'band Hz':>8s} {'total N':>10s} {'parametric':>10s} {'roughness':>10s} "

@@ -9,10 +9,10 @@ import sys
 
 import numpy as np
 
-from .errors import ParameterError, require
+from ..errors import ParameterError, require
 
 __all__ = ["add_discrete_options", "is_discrete", "check_bay_position_option",
-           "check_discrete_options", "equilibrium",
+           "check_discrete_options", "discrete_support", "equilibrium",
            "receptance", "fit"]
 
 PROFILE_POINTS = 401
@@ -64,6 +64,12 @@ def check_discrete_options(args):
             "continuous model uses the bilinear fits)")
 
 
+def discrete_support(args):
+    """Check ``--support/--beam/--bay-position/--law``; True for ``--support discrete``."""
+    check_discrete_options(args)
+    return is_discrete(args)
+
+
 def _what(args, p, law):
     return {"support": "discrete", "beam": args.beam, "bay_position": args.bay_position,
             "law": law, "pad": args.pad, "parameter_set": p.name,
@@ -72,7 +78,7 @@ def _what(args, p, law):
 
 def equilibrium(args, p, positions, emit):
     """``equilibrium --support discrete`` (one wheel, or several with ``positions``)."""
-    from .track.discrete_equilibrium import discrete_equilibrium
+    from ..track.discrete_equilibrium import discrete_equilibrium
     law = args.law or "bilinear"
     eq = discrete_equilibrium(p, args.pad, args.load, args.bay_position, args.beam, law,
                               positions)
@@ -107,9 +113,9 @@ def equilibrium(args, p, positions, emit):
 def receptance(args, p, f, positions, emit, table, cplx):
     """``receptance --support discrete`` (point receptance, or the matrix of several wheels)."""
     import warnings
-    from .frequency.discrete import (VALID_BAND, discrete_receptance,
+    from ..frequency.discrete import (VALID_BAND, discrete_receptance,
                                      discrete_receptance_matrix, pinned_pinned_frequency)
-    from .track.discrete_equilibrium import discrete_equilibrium
+    from ..track.discrete_equilibrium import discrete_equilibrium
     law = args.law or "bilinear"
     damping = "undamped" if args.undamped else args.damping
     with warnings.catch_warnings():
@@ -159,9 +165,9 @@ def fit(args, p, emit, log):
     """``fit --support discrete``: the common-pole fits across the sleeper bay
     (``models/bay_fits/<pad>_<beam>.json``; ``--write``/``--refit`` as for the continuous
     fits, else the stored fit, checked for staleness)."""
-    from .resources import check_writable
-    from .statespace import bayfiles
-    from .track.parameters import PAD_NAMES
+    from ..resources import check_writable
+    from ..statespace import bayfiles
+    from ..track.parameters import PAD_NAMES
     require(args.bay_position == 0.0, "fit --support discrete: the fits cover the whole bay "
             "(leave out --bay-position)")
     beam = args.beam

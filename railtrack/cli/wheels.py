@@ -7,9 +7,15 @@ JSON keys (README, "Several wheels on one rail"): (``wheels``, ``segments``, ``m
 """
 import numpy as np
 
-from .cli import _discrete, _params, _psd, _speed, cplx, emit, frequency_grid, table
-from .errors import ParameterError, require
-from .frequency.multiwheel import wheel_positions
+from ..errors import ParameterError, require
+from ..frequency.multiwheel import wheel_positions
+from ..outputs import MARKER, check_file
+from .common import (MAX_FREQUENCIES, checked_seed, frequency_grid, params_of, progress_bar,
+                     roughness_psd, run_steps, speed_of)
+from .discrete import discrete_support
+from .output import cplx, emit, log, table
+from .runs import emit_run, is_sidecar, report_chosen_step, roughness_of
+from .timedomain import cmd_compare, cmd_simulate
 
 __all__ = ["add_wheel_options", "positions_of"]
 
@@ -62,10 +68,9 @@ def _single_load(args, p):
 
 def _grid(args, x):
     """``--fmin --fmax --n`` of a multi-wheel command, bounded by the size of the N x N
-    receptance matrices: n N² <= :data:`railtrack.cli.MAX_FREQUENCIES` (16 wheels at
+    receptance matrices: n N² <= :data:`railtrack.cli.common.MAX_FREQUENCIES` (16 wheels at
     ``--n 5000`` took 84 s, 7.3 GB and 62 MB of JSON: about 6 kB of memory and 50 bytes of
     JSON per frequency and wheel pair)."""
-    from .cli import MAX_FREQUENCIES
     f = frequency_grid(args)
     cells = f.size * x.size ** 2
     if cells > MAX_FREQUENCIES:
@@ -81,7 +86,7 @@ def _served_pad(args, p, x):
     """The multi-port FMUs embed the stored MIMO fit of the layout, made for one pad: any
     other ``--pad`` is refused up front, naming the pad served (it failed later with a bare
     'fmi2ExitInitializationMode failed (fatal)')."""
-    from .statespace.fits import bogie_fit_path, load_bogie_fit
+    from ..statespace.fits import bogie_fit_path, load_bogie_fit
     served = load_bogie_fit(p, x)["pad"]
     if args.pad != served:
         raise ParameterError(
@@ -95,12 +100,12 @@ def _wheels_doc(args, x):
 
 
 def equilibrium(args, x):
-    from .track.equilibrium import equilibrium_of
-    from .frequency.multiwheel import bogie_equilibrium_of
-    if _discrete(args):
-        from .cli_discrete import equilibrium as discrete
-        return discrete(args, _params(args), x, emit)
-    p = _params(args)
+    from ..track.equilibrium import equilibrium_of
+    from ..frequency.multiwheel import bogie_equilibrium_of
+    if discrete_support(args):
+        from .discrete import equilibrium as discrete
+        return discrete(args, params_of(args), x, emit)
+    p = params_of(args)
     eq = bogie_equilibrium_of(p, args.pad, x, args.load)
     law = eq.law
     k1, k2, k3 = law.slopes
@@ -125,7 +130,7 @@ def equilibrium(args, x):
         f"  {_edge(s['start'], '-inf'):>9s} .. {_edge(s['end'], 'inf'):<9s} m  {s['zone']}"
         for s in doc["segments"]]
     if args.profile:
-        from .cli_checks import profile_lines
+        from .checks import profile_lines
         lines.append(profile_lines(doc))
     emit(args, doc, "\n".join(lines))
 
@@ -135,11 +140,11 @@ def _edge(v, infinite):
 
 
 def receptance(args, x):
-    from .frequency.multiwheel import bogie_receptance
-    if _discrete(args):
-        from .cli_discrete import receptance as discrete
-        return discrete(args, _params(args), frequency_grid(args), x, emit, table, cplx)
-    p = _params(args)
+    from ..frequency.multiwheel import bogie_receptance
+    if discrete_support(args):
+        from .discrete import receptance as discrete
+        return discrete(args, params_of(args), frequency_grid(args), x, emit, table, cplx)
+    p = params_of(args)
     law = "undamped" if args.undamped else args.damping
     r = bogie_receptance(p, args.pad, _grid(args, x), x, law, args.homogeneous,
                          args.load)
@@ -150,7 +155,7 @@ def receptance(args, x):
            "pad_factor": cplx(r.pad_factor), "ballast_factor": cplx(r.ballast_factor)}
     if x.size == 1:
         doc["real"], doc["imag"] = r.alpha[:, 0, 0].real.tolist(), r.alpha[:, 0, 0].imag.tolist()
-    from .cli_checks import add_missing, provenance
+    from .checks import add_missing, provenance
     doc = add_missing(doc, provenance(args, p, args.load))
     N = x.size
     head = "f Hz     " + "".join(f"  |a{j + 1}{k + 1}| m/N    " for j in range(N)
@@ -161,9 +166,9 @@ def receptance(args, x):
 
 
 def frf(args, x):
-    from .frequency.bogie import bogie_frfs
-    p = _params(args)
-    speed = _speed(args, p)
+    from ..frequency.bogie import bogie_frfs
+    p = params_of(args)
+    speed = speed_of(args, p)
     h = bogie_frfs(p, args.pad, _grid(args, x), x, args.damping, args.load, speed_ms=speed)
     doc = {**_wheels_doc(args, x), "f": h.f.tolist(),
            **{k: [cplx(col) for col in getattr(h, k).T]
@@ -171,7 +176,7 @@ def frf(args, x):
            "speed": speed, "wheel_mass": h.wheel_mass,
            "contact_stiffness": float(h.contact_stiffness[0]), "eta_contact": h.eta_contact,
            "damping": args.damping}
-    from .cli_checks import add_missing, provenance
+    from .checks import add_missing, provenance
     doc = add_missing(doc, provenance(args, p, args.load))
     N = x.size
     head = "f Hz     " + "".join(f"  |H_Q{j + 1}| N/m    |H_u{j + 1}|    |H_w{j + 1}|"
@@ -183,14 +188,14 @@ def frf(args, x):
 
 
 def spectrum(args, x):
-    from .frequency.bogie import bogie_band_spectra
-    from .frequency.spectra import QUANTITIES, level_db, nominal_band
-    p = _params(args)
-    speed = _speed(args, p)
-    psd, rdoc = _psd(args, p, speed, (10.0, 1000.0))
+    from ..frequency.bogie import bogie_band_spectra
+    from ..frequency.spectra import QUANTITIES, level_db, nominal_band
+    p = params_of(args)
+    speed = speed_of(args, p)
+    psd, rdoc = roughness_psd(args, p, speed, (10.0, 1000.0))
     s = bogie_band_spectra(p, args.pad, x, args.damping, load=args.load, psd=psd,
                            speed_ms=speed)
-    from .cli_checks import check_dynamic_force
+    from .checks import check_dynamic_force
     check_dynamic_force(args, s.contact_force_rms, p.load if args.load is None else args.load)
     doc = {**_wheels_doc(args, x), "band_centre": s.band_centre.tolist(),
            "band_nominal": nominal_band(s.band_centre).tolist(),
@@ -199,7 +204,7 @@ def spectrum(args, x):
     for q in QUANTITIES:
         doc[q] = getattr(s, q).tolist()
         doc[q.replace("_rms", "_level")] = level_db(getattr(s, q), q).tolist()
-    from .cli_checks import add_missing, provenance
+    from .checks import add_missing, provenance
     doc = add_missing(doc, provenance(args, p, args.load))
     N = x.size
     head = "band Hz " + "".join(f"  wheel{j + 1} m/s   rail{j + 1} m/s    force{j + 1} N "
@@ -215,11 +220,11 @@ def fit(args, x):
     """``fit --wheels N --spacing S``: the MIMO fit of the causal receptance matrix
     (``--write``: refit and store ``models/fits/bogie_<layout>.json``; ``--refit``: refit
     without writing; else the stored fit, checked for staleness)."""
-    from .statespace.fits import (BOGIE_PAD, bogie_fit_document, bogie_fit_path, load_bogie_fit,
+    from ..statespace.fits import (BOGIE_PAD, bogie_fit_document, bogie_fit_path, load_bogie_fit,
                        make_bogie_fit, write_bogie_fit)
-    from .outputs import check_file
-    from .statespace.fits import is_fit_file
-    p = _params(args)
+    from ..outputs import check_file
+    from ..statespace.fits import is_fit_file
+    p = params_of(args)
     require(getattr(args, "support", "continuous") == "continuous",
             "fit --support discrete: one wheel only (leave out --wheels/--positions)")
     require(args.pad in (None, BOGIE_PAD) and not args.all,
@@ -231,7 +236,6 @@ def fit(args, x):
         mfit, eq = make_bogie_fit(p, x)
         doc = bogie_fit_document(p, BOGIE_PAD, mfit, eq)
         if args.write:
-            from .cli import log
             log(f"wrote {write_bogie_fit(p, doc)}")
     else:
         doc = load_bogie_fit(p, x)
@@ -246,8 +250,8 @@ def fit(args, x):
 
 def build_fmu(args, x):
     """``build-fmu --wheels N --spacing S``: the multi-port FMUs of that layout."""
-    from .cli_checks import check_fmu_outputs
-    from .fmu.build import build_fmus, default_out
+    from .checks import check_fmu_outputs
+    from ..fmu.build import build_fmus, default_out
     positions = x if x.size > 1 else None
     check_fmu_outputs(args.out if args.out is not None else default_out(positions))
     built = build_fmus(args.out, args.params, positions=positions)
@@ -257,20 +261,16 @@ def build_fmu(args, x):
 def simulate(args, x):
     """``simulate --wheels N --spacing S``: N wheels on the multi-port track FMU; CSV
     columns per wheel (``contact_force_J``, ...; one wheel: ``simulate`` as before)."""
-    import json
     from pathlib import Path
 
-    from .cli import MARKER, _chosen_step, _is_sidecar, _progress_bar, _roughness, _steps, \
-        check_file, emit_run, log
-    from .cli_checks import Deferred, checked_duration, refuse_unused
-    from .timedomain.cosim import open_track_fmu
-    from .timedomain.cosim_wheels import check_step_wheels, resolve_bogie_fmu, simulate_wheels
+    from .checks import Deferred, checked_duration, refuse_unused
+    from ..timedomain.cosim import open_track_fmu
+    from ..timedomain.cosim_wheels import check_step_wheels, resolve_bogie_fmu, simulate_wheels
     if x.size == 1:
-        from .cli import cmd_simulate
         return cmd_simulate(args)
-    p = _params(args)
+    p = params_of(args)
     _single_load(args, p)
-    speed = _speed(args, p)
+    speed = speed_of(args, p)
     require(not args.in_process, "--in-process is not available with several wheels; the "
             "multi-port FMU is used")
     require(args.scheme in (None, "hermite"), f"--scheme {args.scheme}: several wheels are "
@@ -278,22 +278,22 @@ def simulate(args, x):
     args.scheme = "hermite"
     out = Path(args.out)
     require(out.suffix == ".csv", f"--out must name a .csv file, got {args.out}")
-    check_file(out, "--out", lambda c: _is_sidecar(c.with_suffix(".json")), "a simulate table")
-    check_file(out.with_suffix(".json"), "--out", _is_sidecar, "a simulate sidecar")
+    check_file(out, "--out", lambda c: is_sidecar(c.with_suffix(".json")), "a simulate table")
+    check_file(out.with_suffix(".json"), "--out", is_sidecar, "a simulate sidecar")
     refuse_unused(args)
     _served_pad(args, p, x)
-    rough, rmeta, rdoc = _roughness(args, p, speed, args.step)
+    rough, rmeta, rdoc = roughness_of(args, p, speed, args.step)
     args.tolerance = 0.01 if args.tolerance is None else args.tolerance
     args.step, info = check_step_wheels(p, x, rough, args.step, speed, args.tolerance)
-    _chosen_step(args, info)
-    n = _steps(args.duration, args.step)
+    report_chosen_step(args, info)
+    n = run_steps(args.duration, args.step)
     if args.roughness == "random" and info["step_chosen"]:
-        rough, rmeta, rdoc = _roughness(args, p, speed, args.step)
+        rough, rmeta, rdoc = roughness_of(args, p, speed, args.step)
     ramp = args.ramp if args.ramp is not None else (
         0.05 if args.roughness in ("random", "profile") else 0.0)
     require(np.isfinite(ramp) and ramp >= 0, f"--ramp must be finite and >= 0 s, got {args.ramp}")
     checked_duration(args, n, ramp)
-    update, close = _progress_bar(args, n, "simulate")
+    update, close = progress_bar(args, n, "simulate")
     with Deferred(update) as interrupt:  # Ctrl-C between steps, never inside the FMU
         track = open_track_fmu(p, lambda: resolve_bogie_fmu(p, x, args.fmu, log), args.pad)
         try:
@@ -303,7 +303,7 @@ def simulate(args, x):
         finally:
             close()
             track.close()
-    from .cli_checks import check_rail_deflection, warnings_of
+    from .checks import check_rail_deflection, warnings_of
     check_rail_deflection(args, p, args.pad, run)
     cols = run.columns()
     units = {"contact_force": "N, at t", "wheel_displacement": "m, total, downward",
@@ -325,25 +325,24 @@ def simulate(args, x):
 def compare(args, x):
     """``compare --wheels N --spacing S``: per-wheel band rms, time domain (multi-port FMU)
     against the coupled frequency domain; JSON/text table per wheel (no plots)."""
-    from .cli import _psd, _seed, cmd_compare, log
-    from .cli_checks import Deferred
-    from .timedomain.compare import compare_random_wheels
-    from .frequency.spectra import QUANTITIES, band_ratio_db, nominal_band
+    from .checks import Deferred
+    from ..timedomain.compare import compare_random_wheels
+    from ..frequency.spectra import QUANTITIES, band_ratio_db, nominal_band
     if x.size == 1:
         return cmd_compare(args)
     require(args.scheme in (None, "hermite"), f"--scheme {args.scheme}: several wheels are "
             "coupled with --scheme hermite only")
-    from .cli_checks import refuse_unused
+    from .checks import refuse_unused
     refuse_unused(args)
-    p = _params(args)
+    p = params_of(args)
     _single_load(args, p)
     _served_pad(args, p, x)
-    speed = _speed(args, p)
-    psd, rdoc = _psd(args, p, speed, (20.0, 1000.0))
+    speed = speed_of(args, p)
+    psd, rdoc = roughness_psd(args, p, speed, (20.0, 1000.0))
     step = 1e-4 if args.step is None and args.tolerance is None else args.step
     with Deferred() as interrupt:  # Ctrl-C between steps, never inside the FMU
         centre, res, run, meta = compare_random_wheels(
-            p, x, args.pad, args.window, args.settle, step, _seed(args), args.fmu,
+            p, x, args.pad, args.window, args.settle, step, checked_seed(args), args.fmu,
             progress=interrupt.progress, tolerance=args.tolerance or 0.01, log=log,
             speed_ms=speed, psd=psd)
     diff = {q: band_ratio_db(res["time_domain"][q], res["causal"][q]) for q in QUANTITIES}

@@ -5,22 +5,18 @@ model's limits, Ctrl-C while an FMU runs (:class:`Deferred`), and the FMU files 
 may replace (:func:`check_fmu_outputs`). Used by the command modules of
 :mod:`railtrack.cli`.
 """
-import sys
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import ParameterError
 from ..outputs import check_file
+from .output import log
 
 __all__ = ["MAX_SPEED_KMH", "MAX_ROUGHNESS", "warn", "warnings_of", "provenance",
            "provenance_line", "add_missing", "check_rail_deflection", "check_dynamic_force",
            "profile_lines", "Deferred", "levels_cover", "refuse_unused", "checked_duration",
            "check_fmu_outputs"]
-
-
-def _log(msg):
-    print(msg, file=sys.stderr, flush=True)
 
 
 MAX_SPEED_KMH = 500.0
@@ -36,7 +32,7 @@ def warn(args, text):
     """A result outside the model's validity: ``railtrack: warning: ...`` on stderr, and
     kept in ``args.warnings`` for the outputs' ``warnings`` key."""
     if text not in getattr(args, "warnings", []):
-        _log(f"railtrack: warning: {text}")
+        log(f"railtrack: warning: {text}")
         args.warnings = [*getattr(args, "warnings", []), text]
 
 
@@ -174,10 +170,10 @@ def checked_duration(args, n, ramp):
                + ": the roughness never reaches full amplitude")
         if args.ramp is not None:
             raise ParameterError(f"{why}; lengthen the run or give a shorter --ramp")
-        _log(f"warning: {why} (give --ramp to change the fade-in)")
+        log(f"warning: {why} (give --ramp to change the fade-in)")
     run = n * args.step
     if abs(run - args.duration) > 1e-9 * args.duration:
-        _log(f"--duration {args.duration:g} s is not a whole number of --step {args.step:g} s: "
+        log(f"--duration {args.duration:g} s is not a whole number of --step {args.step:g} s: "
             f"running {n} steps, {run:.12g} s")
 
 

@@ -11,7 +11,7 @@ from .checks import add_missing, check_dynamic_force, profile_lines, provenance,
 from .common import MAX_PROFILE, frequency_grid, params_of, roughness_psd, speed_of
 from .discrete import discrete_support
 from .output import cplx, emit, log, table
-from .spectra import say_warnings, track_model
+from .spectra import frf_columns, say_warnings, track_model
 
 __all__ = ["cmd_characteristics", "cmd_equilibrium", "cmd_receptance", "cmd_frf",
            "cmd_spectrum", "cmd_calibrate", "cmd_calibrate_causal", "cmd_figures",
@@ -93,12 +93,7 @@ def cmd_frf(args):
            "contact_stiffness": h.contact_stiffness, "eta_contact": h.eta_contact,
            "damping": args.damping, "pad": args.pad}
     doc = add_missing(doc, provenance(args, p, args.load))
-    units = {"contact_force": "N/m", "wheel_displacement": "m/m", "rail_displacement": "m/m"}
-    csv, text = [("f", "Hz", h.f)], [("f", "Hz", h.f)]
-    for key, unit in units.items():
-        z = getattr(h, key)
-        text += [(f"{key}_abs", unit, np.abs(z))]
-        csv += [(f"{key}_real", unit, z.real), (f"{key}_imag", unit, z.imag), text[-1]]
+    csv, text = frf_columns(h)
     table(args, doc, csv, text, comment=provenance_line(doc))
 
 

@@ -3,13 +3,11 @@
 ``compare --support discrete``. The caller passes its output helper ``emit``."""
 import json
 
-import numpy as np
-
 from ..errors import ParameterError, require
 from ..outputs import MARKER, check_file, check_folder, is_marked_json, marked, write_atomic
 from .common import checked_seed, params_of, progress_bar, roughness_psd, run_steps, speed_of
 from .output import log
-from .runs import emit_run, is_sidecar, report_chosen_step, roughness_of
+from .runs import emit_run, ramp_of, report_chosen_step, roughness_of, simulate_out
 
 __all__ = ["build_bay", "simulate", "compare"]
 
@@ -51,15 +49,10 @@ def _setup(args):
 
 def simulate(args, emit):
     """``simulate --support discrete``: the wheel rolls at ``--speed`` (wheel_position = V t)."""
-    from pathlib import Path
     from ..timedomain.rolling import NoRoughness, RollingTrackFMU, rolling_step, \
         simulate_rolling
     p, beam, speed, fits, fmu = _setup(args)
-    out = Path(args.out)
-    if out.suffix != ".csv":
-        raise ParameterError(f"--out must name a .csv file, got {args.out}")
-    check_file(out, "--out", lambda c: is_sidecar(c.with_suffix(".json")), "a simulate table")
-    check_file(out.with_suffix(".json"), "--out", is_sidecar, "a simulate sidecar")
+    out = simulate_out(args)
     if args.roughness == "none":
         rough, rmeta, rdoc = NoRoughness(), {}, {"name": "none", "model": "smooth rail, r = 0"}
     else:
@@ -71,10 +64,7 @@ def simulate(args, emit):
     n = run_steps(args.duration, args.step)
     if args.roughness == "random" and info["step_chosen"]:
         rough, rmeta, rdoc = roughness_of(args, p, speed, args.step)
-    ramp = args.ramp if args.ramp is not None else (
-        0.05 if args.roughness in ("random", "profile") else 0.0)
-    if not (np.isfinite(ramp) and ramp >= 0):
-        raise ParameterError(f"--ramp must be finite and >= 0 s, got {args.ramp}")
+    ramp = ramp_of(args)
     path = fmu()
     track = RollingTrackFMU(path, args.pad, speed)
     update, close = progress_bar(args, n, "simulate")

@@ -7,16 +7,39 @@ import json
 import numpy as np
 
 from ..errors import ParameterError, positive, require
-from ..outputs import is_marked_json, write_atomic
+from ..outputs import check_file, is_marked_json, write_atomic
 from .checks import MAX_ROUGHNESS
 from .common import checked_seed, roughness_psd
 from .output import emit, log
 
-__all__ = ["is_sidecar", "roughness_of", "report_chosen_step", "emit_run"]
+__all__ = ["is_sidecar", "simulate_out", "roughness_of", "ramp_of", "report_chosen_step",
+           "emit_run"]
 
 
 def is_sidecar(path):
     return is_marked_json(path, "simulate")
+
+
+def simulate_out(args):
+    """``--out`` of ``simulate``: a ``.csv`` path; it and its ``.json`` sidecar may replace
+    only an earlier simulate's (recognised by the sidecar's marker), checked before the run."""
+    from pathlib import Path
+    out = Path(args.out)
+    if out.suffix != ".csv":
+        raise ParameterError(f"--out must name a .csv file, got {args.out}")
+    check_file(out, "--out", lambda c: is_sidecar(c.with_suffix(".json")), "a simulate table")
+    check_file(out.with_suffix(".json"), "--out", is_sidecar, "a simulate sidecar")
+    return out
+
+
+def ramp_of(args):
+    """The roughness fade-in (s): ``--ramp``, else 0.05 s for random and profile roughness
+    (0 for the others); refused unless finite and >= 0."""
+    ramp = args.ramp if args.ramp is not None else (
+        0.05 if args.roughness in ("random", "profile") else 0.0)
+    if not (np.isfinite(ramp) and ramp >= 0):
+        raise ParameterError(f"--ramp must be finite and >= 0 s, got {args.ramp}")
+    return ramp
 
 
 def roughness_of(args, p, speed, step=None):

@@ -12,7 +12,8 @@ from ..errors import ParameterError, require
 from .common import frequency_grid, params_of, roughness_psd, speed_of
 from .output import cplx, log, table
 
-__all__ = ["add_track_options", "track_model", "say_warnings", "frf", "spectrum"]
+__all__ = ["add_track_options", "track_model", "say_warnings", "frf", "frf_columns",
+           "spectrum"]
 
 
 def add_track_options(c, run):
@@ -87,6 +88,15 @@ def frf(args):
            **_model_doc(args, p, model, avg), "warnings": warnings}
     if rms is not None:
         doc["bay_rms"] = {k: v.tolist() for k, v in rms.items()}
+    csv, text = frf_columns(h, rms)
+    say_warnings(args, warnings)
+    table(args, doc, csv, text)
+
+
+def frf_columns(h, rms=None):
+    """The CSV and text columns of ``frf`` (:func:`railtrack.cli.output.table`): per FRF of
+    ``h`` its real and imaginary parts and magnitude (CSV), its magnitude (text), each
+    followed by its bay rms from ``rms`` when given."""
     units = {"contact_force": "N/m", "wheel_displacement": "m/m", "rail_displacement": "m/m"}
     csv, text = [("f", "Hz", h.f)], [("f", "Hz", h.f)]
     for key, unit in units.items():
@@ -96,8 +106,7 @@ def frf(args):
         if rms is not None:
             text += [(f"{key}_bay_rms", unit, rms[key])]
             csv += [text[-1]]
-    say_warnings(args, warnings)
-    table(args, doc, csv, text)
+    return csv, text
 
 
 def spectrum(args):

@@ -13,13 +13,12 @@ from .checks import (Deferred, add_missing, check_fmu_outputs, check_rail_deflec
                      warnings_of)
 from .common import checked_seed, params_of, progress_bar, roughness_psd, run_steps, speed_of
 from .output import emit, log
-from .runs import emit_run, is_sidecar, report_chosen_step, roughness_of
+from .runs import emit_run, ramp_of, report_chosen_step, roughness_of, simulate_out
 
 __all__ = ["cmd_simulate", "cmd_compare", "cmd_demo"]
 
 
 def cmd_simulate(args):
-    from pathlib import Path
     if getattr(args, "support", "continuous") == "discrete" or getattr(args, "beam", None):
         from .rolling import simulate as rolling
         return rolling(args, emit)
@@ -30,12 +29,7 @@ def cmd_simulate(args):
     p = params_of(args)
     load = served_load(p, args.pad, args.load)  # before anything is built or written
     speed = speed_of(args, p)
-    out = Path(args.out)
-    if out.suffix != ".csv":
-        raise ParameterError(f"--out must name a .csv file, got {args.out}")
-    # both files replace only an earlier simulate's (recognised by its sidecar's marker)
-    check_file(out, "--out", lambda c: is_sidecar(c.with_suffix(".json")), "a simulate table")
-    check_file(out.with_suffix(".json"), "--out", is_sidecar, "a simulate sidecar")
+    out = simulate_out(args)
     refuse_unused(args)
     rough, rmeta, rdoc = roughness_of(args, p, speed, args.step)
     # guard rails before anything is built or run: Nyquist, stability, the chosen step
@@ -48,10 +42,7 @@ def cmd_simulate(args):
         rough, rmeta, rdoc = roughness_of(args, p, speed, args.step)
     if args.output_interval is not None:
         positive("--output-interval", args.output_interval, "s")
-    ramp = args.ramp if args.ramp is not None else (
-        0.05 if args.roughness in ("random", "profile") else 0.0)
-    if not (np.isfinite(ramp) and ramp >= 0):
-        raise ParameterError(f"--ramp must be finite and >= 0 s, got {args.ramp}")
+    ramp = ramp_of(args)
     checked_duration(args, n, ramp)
     update, close = progress_bar(args, n, "simulate")
     with Deferred(update) as interrupt:  # Ctrl-C between steps, never inside the FMU

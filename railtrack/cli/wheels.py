@@ -9,12 +9,12 @@ import numpy as np
 
 from ..errors import ParameterError, require
 from ..frequency.multiwheel import wheel_positions
-from ..outputs import MARKER, check_file
+from ..outputs import MARKER
 from .common import (MAX_FREQUENCIES, checked_seed, frequency_grid, params_of, progress_bar,
                      roughness_psd, run_steps, speed_of)
 from .discrete import discrete_support
 from .output import cplx, emit, log, table
-from .runs import emit_run, is_sidecar, report_chosen_step, roughness_of
+from .runs import emit_run, ramp_of, report_chosen_step, roughness_of, simulate_out
 from .timedomain import cmd_compare, cmd_simulate
 
 __all__ = ["add_wheel_options", "positions_of"]
@@ -261,8 +261,6 @@ def build_fmu(args, x):
 def simulate(args, x):
     """``simulate --wheels N --spacing S``: N wheels on the multi-port track FMU; CSV
     columns per wheel (``contact_force_J``, ...; one wheel: ``simulate`` as before)."""
-    from pathlib import Path
-
     from .checks import Deferred, checked_duration, refuse_unused
     from ..timedomain.cosim import open_track_fmu
     from ..timedomain.cosim_wheels import check_step_wheels, resolve_bogie_fmu, simulate_wheels
@@ -276,10 +274,7 @@ def simulate(args, x):
     require(args.scheme in (None, "hermite"), f"--scheme {args.scheme}: several wheels are "
             "coupled with --scheme hermite only")
     args.scheme = "hermite"
-    out = Path(args.out)
-    require(out.suffix == ".csv", f"--out must name a .csv file, got {args.out}")
-    check_file(out, "--out", lambda c: is_sidecar(c.with_suffix(".json")), "a simulate table")
-    check_file(out.with_suffix(".json"), "--out", is_sidecar, "a simulate sidecar")
+    out = simulate_out(args)
     refuse_unused(args)
     _served_pad(args, p, x)
     rough, rmeta, rdoc = roughness_of(args, p, speed, args.step)
@@ -289,9 +284,7 @@ def simulate(args, x):
     n = run_steps(args.duration, args.step)
     if args.roughness == "random" and info["step_chosen"]:
         rough, rmeta, rdoc = roughness_of(args, p, speed, args.step)
-    ramp = args.ramp if args.ramp is not None else (
-        0.05 if args.roughness in ("random", "profile") else 0.0)
-    require(np.isfinite(ramp) and ramp >= 0, f"--ramp must be finite and >= 0 s, got {args.ramp}")
+    ramp = ramp_of(args)
     checked_duration(args, n, ramp)
     update, close = progress_bar(args, n, "simulate")
     with Deferred(update) as interrupt:  # Ctrl-C between steps, never inside the FMU

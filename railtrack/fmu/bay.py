@@ -185,34 +185,8 @@ def bay_model_description(version, docs, guid, source_files):
             "exactly; rail_displacement includes the static deflection w0(xi). Valid 20-2500 "
             f"Hz, vertical, one wheel. static_load {load:g} N only. Pads: "
             f"{', '.join(d['pad'] for d in docs)}.")
-    head = ['<?xml version="1.0" encoding="UTF-8"?>']
-    if version == "2.0":
-        files = "".join(f'<File name="{f}"/>' for f in source_files)
-        head += [f'<fmiModelDescription fmiVersion="2.0" modelName="{ident}" guid="{guid}" '
-                 f'description="{escape(desc)}" author="railtrack" version="0.1.0" '
-                 f'license="MIT" generationTool="railtrack build-fmu --support discrete" '
-                 f'variableNamingConvention="flat" numberOfEventIndicators="0">',
-                 f'  <ModelExchange modelIdentifier="{ident}" canGetAndSetFMUstate="true" '
-                 f'canSerializeFMUstate="true" completedIntegratorStepNotNeeded="true">',
-                 f"    <SourceFiles>{files}</SourceFiles>", "  </ModelExchange>",
-                 f'  <CoSimulation modelIdentifier="{ident}" '
-                 f'canHandleVariableCommunicationStepSize="true" canInterpolateInputs="true" '
-                 f'maxOutputDerivativeOrder="0" canGetAndSetFMUstate="true" '
-                 f'canSerializeFMUstate="true">',
-                 f"    <SourceFiles>{files}</SourceFiles>", "  </CoSimulation>"]
-    else:
-        head += [f'<fmiModelDescription fmiVersion="3.0" modelName="{ident}" '
-                 f'instantiationToken="{guid}" description="{escape(desc)}" author="railtrack" '
-                 f'version="0.1.0" license="MIT" generationTool="railtrack build-fmu '
-                 f'--support discrete" variableNamingConvention="flat">',
-                 f'  <ModelExchange modelIdentifier="{ident}" canGetAndSetFMUState="true" '
-                 f'canSerializeFMUState="true" completedIntegratorStepNotNeeded="true"/>',
-                 f'  <CoSimulation modelIdentifier="{ident}" '
-                 f'canHandleVariableCommunicationStepSize="true" canGetAndSetFMUState="true" '
-                 f'canSerializeFMUState="true" hasEventMode="false"/>']
-    head += native._units_xml(version) + native._log_categories()
-    head.append(f'  <DefaultExperiment startTime="0" stopTime="{native.STOP_TIME}" '
-                f'stepSize="{native.STEP_SIZE}"/>')
+    head = native.description_head(version, ident, guid, desc, source_files,
+                                   "railtrack build-fmu --support discrete")
     starts = {"contact_force": load, "static_load": load, "pad": medium["pad"],
               "contact_force_rate": 0.0, "contact_force_rate2": 0.0,
               "contact_force_rate3": 0.0, "load_filter_frequency": 0.0, "wheel_position": 0.0,
@@ -317,16 +291,6 @@ def _documentation(version, docs):
             f"<th>description</th></tr>{rows}</table></body></html>")
 
 
-def _build_description(source_files):
-    files = "\n".join(f'      <SourceFile name="{f}"/>' for f in source_files)
-    return ('<?xml version="1.0" encoding="UTF-8"?>\n<fmiBuildDescription fmiVersion="3.0">\n'
-            f'  <BuildConfiguration modelIdentifier="{BAY3_NAME}">\n'
-            '    <SourceFileSet language="C99">\n'
-            f"{files}\n    </SourceFileSet>\n"
-            '    <Library name="m"/>\n'
-            "  </BuildConfiguration>\n</fmiBuildDescription>\n")
-
-
 def _pack(root, out, ident):
     """Zip the FMU folder ``root`` into ``out/<ident>.fmu`` (moved into place when whole)."""
     archive = root.parent / f"{ident}.fmu"
@@ -368,7 +332,8 @@ def build_bay_native(out, docs, src_dir, version="2.0", cross=True, params=None)
         for f in native.FMI_HEADERS[version]:
             shutil.copy2(hdr / f, srcs / f)
         if version == "3.0":
-            (srcs / "buildDescription.xml").write_text(_build_description(sources))
+            (srcs / "buildDescription.xml").write_text(
+                native.build_description(sources, BAY3_NAME))
         (root / "modelDescription.xml").write_text(
             bay_model_description(version, docs, guid2 if version == "2.0" else guid3,
                                   sources), encoding="utf-8")

@@ -367,6 +367,41 @@ def _start(name, sets):
             "contact_force_rate3": 0.0, "load_filter_frequency": 0.0}.get(name)
 
 
+def description_head(version, ident, guid, desc, source_files,
+                     tool="railtrack build-fmu"):
+    """The opening lines of a native FMU's ``modelDescription.xml`` (FMI ``version`` "2.0"
+    or "3.0"): the XML declaration, ``fmiModelDescription`` (model ``ident``, ``guid`` or
+    instantiation token, ``desc``, generation ``tool``) and the model-exchange and
+    co-simulation elements (FMI 2.0 listing ``source_files``), the unit definitions, the log
+    categories and the default experiment: everything before the model variables."""
+    head = ['<?xml version="1.0" encoding="UTF-8"?>']
+    if version == "2.0":
+        files = "".join(f'<File name="{f}"/>' for f in source_files)
+        head += [f'<fmiModelDescription fmiVersion="2.0" modelName="{ident}" guid="{guid}" '
+                 f'description="{escape(desc)}" author="railtrack" version="0.1.0" '
+                 f'license="MIT" generationTool="{tool}" '
+                 f'variableNamingConvention="flat" numberOfEventIndicators="0">',
+                 f'  <ModelExchange modelIdentifier="{ident}" canGetAndSetFMUstate="true" '
+                 f'canSerializeFMUstate="true" completedIntegratorStepNotNeeded="true">',
+                 f"    <SourceFiles>{files}</SourceFiles>", "  </ModelExchange>",
+                 f'  <CoSimulation modelIdentifier="{ident}" '
+                 f'canHandleVariableCommunicationStepSize="true" canInterpolateInputs="true" '
+                 f'maxOutputDerivativeOrder="0" canGetAndSetFMUstate="true" '
+                 f'canSerializeFMUstate="true">',
+                 f"    <SourceFiles>{files}</SourceFiles>", "  </CoSimulation>"]
+    else:
+        head += [f'<fmiModelDescription fmiVersion="3.0" modelName="{ident}" '
+                 f'instantiationToken="{guid}" description="{escape(desc)}" author="railtrack" '
+                 f'version="0.1.0" license="MIT" generationTool="{tool}" '
+                 f'variableNamingConvention="flat">',
+                 f'  <ModelExchange modelIdentifier="{ident}" canGetAndSetFMUState="true" '
+                 f'canSerializeFMUState="true" completedIntegratorStepNotNeeded="true"/>',
+                 f'  <CoSimulation modelIdentifier="{ident}" '
+                 f'canHandleVariableCommunicationStepSize="true" canGetAndSetFMUState="true" '
+                 f'canSerializeFMUState="true" hasEventMode="false"/>']
+    return head + _units_xml(version) + _log_categories() + ["  " + default_experiment_xml()]
+
+
 def model_description(version, docs, guid, source_files, load_fits=None):
     """``modelDescription.xml`` text of the native FMU, FMI ``version`` "2.0" or "3.0"
     (``load_fits``: as :func:`fit_header`)."""
@@ -388,33 +423,7 @@ def model_description(version, docs, guid, source_files, load_fits=None):
     digest = docs[0].get("parameter_digest")
     if digest:  # what the harness checks an unpacked FMU against (railtrack.timedomain.cosim)
         desc += f" Built for the parameter set of parameter_digest {digest}."
-    head = ['<?xml version="1.0" encoding="UTF-8"?>']
-    if version == "2.0":
-        files = "".join(f'<File name="{f}"/>' for f in source_files)
-        head += [f'<fmiModelDescription fmiVersion="2.0" modelName="{ident}" guid="{guid}" '
-                 f'description="{escape(desc)}" author="railtrack" version="0.1.0" '
-                 f'license="MIT" generationTool="railtrack build-fmu" '
-                 f'variableNamingConvention="flat" numberOfEventIndicators="0">',
-                 f'  <ModelExchange modelIdentifier="{ident}" canGetAndSetFMUstate="true" '
-                 f'canSerializeFMUstate="true" completedIntegratorStepNotNeeded="true">',
-                 f"    <SourceFiles>{files}</SourceFiles>", "  </ModelExchange>",
-                 f'  <CoSimulation modelIdentifier="{ident}" '
-                 f'canHandleVariableCommunicationStepSize="true" canInterpolateInputs="true" '
-                 f'maxOutputDerivativeOrder="0" canGetAndSetFMUstate="true" '
-                 f'canSerializeFMUstate="true">',
-                 f"    <SourceFiles>{files}</SourceFiles>", "  </CoSimulation>"]
-    else:
-        head += [f'<fmiModelDescription fmiVersion="3.0" modelName="{ident}" '
-                 f'instantiationToken="{guid}" description="{escape(desc)}" author="railtrack" '
-                 f'version="0.1.0" license="MIT" generationTool="railtrack build-fmu" '
-                 f'variableNamingConvention="flat">',
-                 f'  <ModelExchange modelIdentifier="{ident}" canGetAndSetFMUState="true" '
-                 f'canSerializeFMUState="true" completedIntegratorStepNotNeeded="true"/>',
-                 f'  <CoSimulation modelIdentifier="{ident}" '
-                 f'canHandleVariableCommunicationStepSize="true" canGetAndSetFMUState="true" '
-                 f'canSerializeFMUState="true" hasEventMode="false"/>']
-    head += _units_xml(version) + _log_categories()
-    head.append("  " + default_experiment_xml())
+    head = description_head(version, ident, guid, desc, source_files)
     # (vr, xml) in model-variable order; FMI 2.0 indices are the 1-based positions
     rows = []
     N = n_ports(docs)
@@ -512,11 +521,11 @@ def model_description(version, docs, guid, source_files, load_fits=None):
     return "\n".join(head + body + ms + ["</fmiModelDescription>", ""])
 
 
-def build_description(source_files):
-    """FMI 3.0 ``sources/buildDescription.xml``."""
+def build_description(source_files, ident=NATIVE3_NAME):
+    """FMI 3.0 ``sources/buildDescription.xml`` of the model ``ident``."""
     files = "\n".join(f'      <SourceFile name="{f}"/>' for f in source_files)
     return ('<?xml version="1.0" encoding="UTF-8"?>\n<fmiBuildDescription fmiVersion="3.0">\n'
-            f'  <BuildConfiguration modelIdentifier="{NATIVE3_NAME}">\n'
+            f'  <BuildConfiguration modelIdentifier="{ident}">\n'
             '    <SourceFileSet language="C99">\n'
             f"{files}\n    </SourceFileSet>\n"
             '    <Library name="m"/>\n'

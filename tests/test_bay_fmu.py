@@ -11,17 +11,16 @@ FMI 2.0 and the PythonFMU equals both. With the stored bay fits of the parameter
 statics themselves.
 """
 import shutil
-import subprocess
 import zipfile
 from ctypes import c_double
 
 import numpy as np
 import pytest
 from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Model, FMU2Slave
-from fmpy.fmi3 import FMU3Slave
+from fmpy.fmi2 import FMU2Model
 
 import bayref
+from fmu_driver import Bay, fmpy_simulate, host, run_host, unzipped, write_steps  # noqa: F401
 from railtrack.fmu.bay import BAY2_NAME, BAY3_NAME, BAY_PY_NAME, _build_bay_python, \
     bay_variables, build_bay_native
 from railtrack.fmu.native import VARIABLES
@@ -50,58 +49,6 @@ def fmus(fits, tmp_path_factory):
     return {"native": build_bay_native(out, docs, FMU_SRC, "2.0"),
             "native3": build_bay_native(out, docs, FMU_SRC, "3.0"),
             "python": _build_bay_python(out, docs, None)}
-
-
-@pytest.fixture(scope="module")
-def unzipped(fmus, tmp_path_factory):
-    return {k: (read_model_description(str(p)), extract(str(p), str(
-        tmp_path_factory.mktemp(f"unz_{k}")))) for k, p in fmus.items()}
-
-
-class Bay:
-    """fmpy co-simulation driver of one bay FMU instance (FMI 2.0 or 3.0)."""
-
-    def __init__(self, unzipped, kind, start=None):
-        md, folder = unzipped[kind]
-        self.v3 = md.fmiVersion.startswith("3")
-        self.vr = {v.name: v.valueReference for v in md.modelVariables}
-        cls = FMU3Slave if self.v3 else FMU2Slave
-        self.fmu = cls(guid=md.guid, unzipDirectory=folder,
-                       modelIdentifier=md.coSimulation.modelIdentifier, instanceName="bay")
-        self.fmu.instantiate()
-        if not self.v3:
-            self.fmu.setupExperiment(startTime=0.0)
-        for name, value in (start or {}).items():
-            self.set(name, value)
-        if self.v3:
-            self.fmu.enterInitializationMode(startTime=0.0)
-        else:
-            self.fmu.enterInitializationMode()
-        self.fmu.exitInitializationMode()
-        self.t = 0.0
-
-    def set(self, name, value):
-        if isinstance(value, str):
-            self.fmu.setString([self.vr[name]], [value])
-        else:
-            (self.fmu.setFloat64 if self.v3 else self.fmu.setReal)([self.vr[name]], [value])
-
-    def get(self, *names):
-        vrs = [self.vr[n] for n in names]
-        return list(self.fmu.getFloat64(vrs) if self.v3 else self.fmu.getReal(vrs))
-
-    def step(self, h, force, rates=(0.0, 0.0, 0.0), position=0.0, speed=0.0):
-        for name, v in zip(("contact_force", "contact_force_rate", "contact_force_rate2",
-                            "contact_force_rate3", "wheel_position", "wheel_speed"),
-                           (force, *rates, position, speed)):
-            self.set(name, v)
-        self.fmu.doStep(self.t, h)
-        self.t += h
-        return self.get("rail_displacement", "rail_velocity")
-
-    def close(self):
-        self.fmu.terminate()
-        self.fmu.freeInstance()
 
 
 def probe(unzipped, position):
@@ -283,10 +230,7 @@ def test_fmpy_validate_finds_no_problem(fmus, kind):
     (["pad", "granite"], "unknown pad 'granite'"),
     (["wheel_position", "nan"], "wheel_position must be finite")])
 def test_bad_start_values_fail_fmpy_simulate(fmus, kind, start, needle):
-    import sys
-    res = subprocess.run([sys.executable, "-m", "fmpy", "simulate", str(fmus[kind]),
-                          "--stop-time", "0.001", "--start-values", *start],
-                         capture_output=True, text=True, timeout=120)
+    res = fmpy_simulate(fmus[kind], "--start-values", *start)
     assert res.returncode != 0
     assert needle in res.stdout + res.stderr, res.stdout + res.stderr
 
@@ -309,11 +253,7 @@ def test_refused_step_is_a_discard_and_the_instance_goes_on(unzipped, kind, what
 @pytest.mark.parametrize("kind", ["native", "native3"])
 def test_state_round_trip_and_fixed_parameters(unzipped, kind):
     trk = Bay(unzipped, kind)
-    f = trk.fmu
-    get, ser, deser, put = ((f.getFMUState, f.serializeFMUState, f.deserializeFMUState,
-                             f.setFMUState) if trk.v3 else
-                            (f.getFMUstate, f.serializeFMUstate, f.deSerializeFMUstate,
-                             f.setFMUstate))
+    get, ser, deser, put = trk.state_api()
     trk.step(1e-4, Q + 1e3, position=0.1, speed=30.0)
     blob = ser(get())
     a = [trk.step(1e-4, Q - 2e3, position=0.103, speed=30.0) for _ in range(5)]
@@ -327,33 +267,13 @@ def test_state_round_trip_and_fixed_parameters(unzipped, kind):
     trk.close()
 
 
-@pytest.fixture(scope="module")
-def host(tmp_path_factory):
-    from test_native_fmu import HOST_SRC, fmi_header_dir
-    exe = tmp_path_factory.mktemp("bayhost") / "host"
-    subprocess.run(["cc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror",
-                    "-D_POSIX_C_SOURCE=199309L", f"-I{fmi_header_dir()}", str(HOST_SRC), "-o",
-                    str(exe), "-ldl"], check=True)
-    return exe
-
-
-def _host(host, unzipped, kind, *args, tool=()):
-    md, folder = unzipped[kind]
-    plat = "linux64" if kind == "native" else "x86_64-linux"
-    lib = f"{folder}/binaries/{plat}/{md.coSimulation.modelIdentifier}.so"
-    token = md.guid if kind == "native" else md.instantiationToken
-    return subprocess.run([*tool, str(host), "2" if kind == "native" else "3", lib, token,
-                           "medium", *map(str, args)], env={}, capture_output=True, text=True,
-                          timeout=600)
-
-
 @pytest.mark.skipif(not shutil.which("valgrind"), reason="valgrind not installed")
 @pytest.mark.parametrize("kind,mode", [("native", "life"), ("native", "cycles"),
                                        ("native3", "life")])
 def test_valgrind_finds_no_error_and_no_leak(unzipped, host, kind, mode):
     args = ("life",) if mode == "life" else ("cycles", 20)
-    res = _host(host, unzipped, kind, *args, tool=("valgrind", "--error-exitcode=9",
-                                                   "--leak-check=full", "-q"))
+    res = run_host(host, unzipped, kind, "medium", *args, tool=(
+        "valgrind", "--error-exitcode=9", "--leak-check=full", "-q"))
     assert res.returncode == 0, res.stderr[-3000:]
 
 
@@ -361,9 +281,8 @@ def test_c_host_steps_like_fmpy(unzipped, host, tmp_path):
     rng = np.random.default_rng(3)
     h = rng.uniform(5e-6, 2e-4, 300)
     F = Q + rng.normal(0, 5e3, 300)
-    steps = tmp_path / "steps.txt"
-    steps.write_text("".join(f"{float(a)!r} {float(b)!r}\n" for a, b in zip(h, F)))
-    res = _host(host, unzipped, "native", "run", steps, tmp_path / "out.txt")
+    steps = write_steps(tmp_path / "steps.txt", h, F)
+    res = run_host(host, unzipped, "native", "medium", "run", steps, tmp_path / "out.txt")
     assert res.returncode == 0, res.stderr
     got = np.loadtxt(tmp_path / "out.txt")
     trk = Bay(unzipped, "native")

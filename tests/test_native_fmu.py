@@ -1,29 +1,26 @@
 """The native (C) track FMUs, built fresh: agreement with the PythonFMU slave in a C host
-without Python, exact response to polynomial forces, model exchange, conformance, rebuild
-from sources, life cycle, memory (valgrind) and the Windows cross-build."""
-import json
-import os
+without Python, exact response to polynomial forces, model exchange, FMI 3.0 through fmpy,
+an edited model description, rebuild from sources, life cycle, memory (valgrind) and the
+Windows cross-build. What every kind of track FMU promises alike (conformance, the rules,
+state, reset, independent instances) is checked on each kind in ``tests/test_fmu.py``;
+both drive the FMUs through ``tests/fmu_driver.py``."""
 import re
 import shutil
 import subprocess
-import sys
 import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description, simulate_fmu
-from fmpy.fmi2 import FMU2Model, FMU2Slave
-from fmpy.fmi3 import FMU3Slave
-from fmpy.validation import validate_fmu
+from fmpy import extract, simulate_fmu
+from fmpy.fmi2 import FMU2Model
 from scipy.linalg import expm
 
+from fmu_driver import (PADS, Slave, edited_fmu, fmpy_simulate, host, run_host,  # noqa: F401
+                        steps_and_forces, unzipped, write_steps)
 from railtrack.cli import main as cli_main
 from railtrack.statespace.fits import load_fit, model_of
 from railtrack.fmu.native import fmi_header_dir
-
-HOST_SRC = Path(__file__).parent / "c_host" / "host.c"
-PADS = ("soft", "medium", "stiff")
 
 
 @pytest.fixture(scope="module")
@@ -36,102 +33,6 @@ def fmus(tmp_path_factory, capsys_module=None):
     return paths
 
 
-@pytest.fixture(scope="module")
-def unzipped(fmus, tmp_path_factory):
-    return {k: (read_model_description(str(p)), extract(str(p), str(tmp_path_factory.mktemp(k))))
-            for k, p in fmus.items()}
-
-
-@pytest.fixture(scope="module")
-def host(tmp_path_factory):
-    exe = tmp_path_factory.mktemp("host") / "host"
-    cmd = ["cc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-D_POSIX_C_SOURCE=199309L",
-           f"-I{fmi_header_dir()}", str(HOST_SRC), "-o", str(exe), "-ldl"]
-    subprocess.run(cmd, check=True)
-    return exe
-
-
-def binary(unzipped, kind):
-    md, folder = unzipped[kind]
-    plat = "linux64" if kind == "native" else "x86_64-linux"
-    ident = md.coSimulation.modelIdentifier
-    return Path(folder) / "binaries" / plat / f"{ident}.so", md
-
-
-def run_host(host, unzipped, kind, pad, *args, tool=()):
-    lib, md = binary(unzipped, kind)
-    token = md.guid if kind == "native" else md.instantiationToken
-    return subprocess.run([*tool, str(host), "2" if kind == "native" else "3", str(lib), token,
-                           pad, *map(str, args)], env={}, capture_output=True, text=True,
-                          timeout=600)
-
-
-class Slave:
-    """fmpy driver of one co-simulation instance (FMI 2.0 or 3.0)."""
-
-    def __init__(self, unzipped, kind, pad="medium", name="wheel", logging=False, start=None):
-        md, folder = unzipped[kind]
-        self.md, self.v3 = md, md.fmiVersion.startswith("3")
-        self.vr = {v.name: v.valueReference for v in md.modelVariables}
-        cls = FMU3Slave if self.v3 else FMU2Slave
-        self.fmu = cls(guid=md.guid, unzipDirectory=folder,
-                       modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
-        self.fmu.instantiate(loggingOn=logging)
-        if not self.v3:
-            self.fmu.setupExperiment(startTime=0.0)
-        self.set_string("pad", pad)
-        for name_, value in (start or {}).items():
-            self.set(name_, value)
-        if self.v3:
-            self.fmu.enterInitializationMode(startTime=0.0)
-        else:
-            self.fmu.enterInitializationMode()
-        self.fmu.exitInitializationMode()
-        self.t = 0.0
-
-    def set(self, name, value):
-        (self.fmu.setFloat64 if self.v3 else self.fmu.setReal)([self.vr[name]], [value])
-
-    def set_string(self, name, value):
-        self.fmu.setString([self.vr[name]], [value])
-
-    def get(self, *names):
-        vrs = [self.vr[n] for n in names]
-        return list(self.fmu.getFloat64(vrs) if self.v3 else self.fmu.getReal(vrs))
-
-    def step(self, force, h, rates=None, via_derivatives=False):
-        self.set("contact_force", force)
-        if rates is not None:
-            if via_derivatives:
-                self.fmu.setRealInputDerivatives([0, 0, 0], [1, 2, 3], list(rates))
-            else:
-                for k, r in enumerate(rates):
-                    self.set(["contact_force_rate", "contact_force_rate2",
-                              "contact_force_rate3"][k], r)
-        self.fmu.doStep(self.t, h)
-        self.t += h
-        return self.get("rail_displacement", "rail_velocity")
-
-    def state_api(self):
-        """``(get, serialise, deserialise, set)`` of the FMU state (FMI 2.0 or 3.0 names)."""
-        f = self.fmu
-        if self.v3:
-            return f.getFMUState, f.serializeFMUState, f.deserializeFMUState, f.setFMUState
-        return f.getFMUstate, f.serializeFMUstate, f.deSerializeFMUstate, f.setFMUstate
-
-    def close(self):
-        self.fmu.terminate()
-        self.fmu.freeInstance()
-
-
-def steps_and_forces(n, seed):
-    """Variable steps (5e-6 to 2e-4 s, changing every step) and a random force history."""
-    rng = np.random.default_rng(seed)
-    h = rng.choice([5e-6, 1e-5, 2.5e-5, 5e-5, 1e-4, 2e-4], size=n) * rng.uniform(0.9, 1.1, n)
-    force = 1e5 + np.cumsum(rng.normal(0.0, 500.0, n))
-    return h, force
-
-
 # ---- agreement with the PythonFMU slave, in a host without Python ----------------------
 
 @pytest.mark.parametrize("kind", ["native", "native3"])
@@ -139,8 +40,7 @@ def steps_and_forces(n, seed):
 def test_c_host_reproduces_the_pythonfmu_slave(params, unzipped, host, tmp_path, kind, pad):
     n = 20_000
     h, force = steps_and_forces(n, seed=PADS.index(pad))
-    steps = tmp_path / "steps.txt"
-    steps.write_text("".join(f"{float(a)!r} {float(b)!r}\n" for a, b in zip(h, force)))
+    steps = write_steps(tmp_path / "steps.txt", h, force)
     res = run_host(host, unzipped, kind, pad, "run", steps, tmp_path / "out.txt")
     assert res.returncode == 0, res.stderr
     got = np.loadtxt(tmp_path / "out.txt")
@@ -281,34 +181,7 @@ def test_model_exchange_derivatives_are_the_fit(params, unzipped):
     m.freeInstance()
 
 
-# ---- conformance, FMI 3.0 through fmpy -----------------------------------------------
-
-@pytest.mark.parametrize("kind", ["python", "native", "native3"])
-def test_fmpy_validate_finds_no_problem(fmus, unzipped, kind):
-    assert validate_fmu(str(fmus[kind])) == []
-    md = unzipped[kind][0]
-    v = {x.name: x for x in md.modelVariables}
-    assert v["contact_force"].valueReference == 0 and v["rail_displacement"].valueReference == 1
-    assert v["rail_velocity"].valueReference == 2 and v["pad"].valueReference == 3
-    assert v["static_load"].valueReference == 4
-    if kind != "python":
-        assert md.defaultExperiment.stepSize is not None
-        assert (v["static_load"].min, v["static_load"].max) == ("20000.0", "142500.0")
-        assert v["static_load"].start == "100000.0"
-        for vr, name in ((10, "contact_force_rate"), (11, "contact_force_rate2"),
-                         (12, "contact_force_rate3")):
-            assert v[name].valueReference == vr and v[name].causality == "input"
-            assert float(v[name].start) == 0.0
-        with zipfile.ZipFile(fmus[kind]) as z:
-            names = z.namelist()
-        assert "documentation/index.html" in names
-        assert any(n.startswith("sources/") and n.endswith(".c") for n in names)
-    if kind == "native":
-        assert md.coSimulation.canInterpolateInputs
-    if kind == "native3":
-        assert v["contact_force_rate"].derivative is v["contact_force"]
-        assert v["contact_force_rate2"].derivative is v["contact_force_rate"]
-
+# ---- FMI 3.0 through fmpy, edited and oddly placed FMUs -----------------------------------------------
 
 def test_fmi3_co_simulation_through_fmpy_equals_fmi2(params, fmus):
     h, T = 1e-4, 0.03
@@ -329,115 +202,11 @@ def test_fmi3_co_simulation_through_fmpy_equals_fmi2(params, fmus):
     assert err <= 1e-9 * dyn, f"|FMI 3.0 - PythonFMU| = {err / dyn:.2e} of the dynamic part"
 
 
-# ---- the rules: loud, never fatal ----------------------------------------------------
-
-@pytest.mark.parametrize("kind", ["native", "native3"])
-@pytest.mark.parametrize("start,needle", [
-    (["pad", "hard"], "unknown pad 'hard'"),
-    (["static_load", "150000"], "static_load = 150000 N is outside"),
-    (["contact_force", "nan"], "contact_force must be finite"),
-])
-def test_bad_start_values_fail_fmpy_simulate(fmus, kind, start, needle):
-    res = subprocess.run([sys.executable, "-m", "fmpy", "simulate", str(fmus[kind]),
-                          "--stop-time", "0.001", "--start-values", *start],
-                         capture_output=True, text=True, timeout=120)
-    assert res.returncode != 0
-    assert needle in res.stdout + res.stderr, res.stdout + res.stderr
-    assert "ExitInitializationMode failed with status 3" in res.stderr
-
-
-@pytest.mark.parametrize("kind", ["native", "native3"])
-def test_fixed_parameter_set_after_initialisation_is_an_error_and_changes_nothing(
-        unzipped, capfd, kind):
-    a, b = Slave(unzipped, kind, "medium", logging=True), Slave(unzipped, kind, "medium")
-    for _ in range(20):
-        a.step(1.05e5, 1e-4), b.step(1.05e5, 1e-4)
-    with pytest.raises(Exception, match="status 3"):
-        a.set_string("pad", "soft")
-    with pytest.raises(Exception, match="status 3"):
-        a.set("static_load", 1e5)
-    assert "pad is a fixed parameter" in "".join(capfd.readouterr())
-    assert list(a.fmu.getString([3])) == [b"medium"] or list(a.fmu.getString([3])) == ["medium"]
-    assert a.step(0.97e5, 1e-4) == b.step(0.97e5, 1e-4)
-    a.close(), b.close()
-
-
-@pytest.mark.parametrize("kind", ["native", "native3"])
-@pytest.mark.parametrize("what,needle", [
-    ("nan", "must be finite"), ("inf_rate", "contact_force_rate must be finite"),
-    ("zero_step", "step size"), ("negative_step", "step size"),
-    ("backwards", "backwards"), ("gap", "previous one ended")])
-def test_refused_step_is_a_discard_with_a_reason_and_the_instance_goes_on(
-        unzipped, capfd, kind, what, needle):
-    s, ref = Slave(unzipped, kind, logging=True), Slave(unzipped, kind)
-    s.step(1.02e5, 1e-4), ref.step(1.02e5, 1e-4)
-    force = np.nan if what == "nan" else 1.01e5
-    h = {"zero_step": 0.0, "negative_step": -1e-5}.get(what, 1e-4)
-    t = {"backwards": -1e-3, "gap": s.t + 1e-3}.get(what, s.t)
-    s.set("contact_force", force)
-    if what == "inf_rate":
-        s.set("contact_force_rate", np.inf)
-    with pytest.raises(Exception, match="status 2"):
-        s.fmu.doStep(t, h)
-    assert needle in "".join(capfd.readouterr())
-    s.set("contact_force_rate", 0.0)
-    assert s.step(0.99e5, 1e-4) == ref.step(0.99e5, 1e-4)   # state untouched by the refusal
-    s.close(), ref.close()
-
-
-@pytest.mark.parametrize("kind", ["native", "native3"])
-def test_bad_value_reference_is_an_error_not_a_crash(unzipped, capfd, kind):
-    s = Slave(unzipped, kind, logging=True)
-    getter = s.fmu.getFloat64 if s.v3 else s.fmu.getReal
-    for _ in range(2):
-        with pytest.raises(Exception, match="status 3"):
-            getter([999])
-    assert "unknown Real value reference 999" in "".join(capfd.readouterr())
-    w, v = s.step(1e5, 1e-4)
-    assert np.isfinite(w)
-    s.close()
-
-
-@pytest.mark.parametrize("kind", ["native", "native3"])
-def test_state_serialise_round_trip(unzipped, kind):
-    s = Slave(unzipped, kind, "soft")
-    get, ser, deser, put = s.state_api()
-    for _ in range(100):
-        s.step(1.08e5, 1e-5)
-    blob = ser(get())
-    t_saved = s.t
-    after = [s.step(0.95e5, 2e-5) for _ in range(30)]
-    put(deser(blob))
-    s.t = t_saved
-    assert [s.step(0.95e5, 2e-5) for _ in range(30)] == after
-    s.close()
-
-
-def test_reset_returns_to_the_start_values(params, unzipped):
-    s = Slave(unzipped, "native", "soft")
-    for _ in range(100):
-        s.step(1.08e5, 1e-5)
-    s.fmu.reset()
-    s.fmu.setupExperiment(startTime=0.0)
-    s.fmu.enterInitializationMode()
-    s.fmu.exitInitializationMode()
-    s.t = 0.0
-    w0 = load_fit(params, "medium")["static_deflection"]   # reset: back to the start values
-    assert s.get("rail_displacement") == [w0]
-    assert s.step(params.load, 1e-5) == [w0, 0.0]
-    s.close()
-
-
 def test_edited_model_description_is_refused_at_instantiation(fmus, tmp_path):
-    edited = tmp_path / "edited.fmu"
-    with zipfile.ZipFile(fmus["native"]) as src, zipfile.ZipFile(edited, "w") as dst:
-        for item in src.infolist():
-            data = src.read(item.filename)
-            if item.filename == "modelDescription.xml":
-                data = re.sub(rb'guid="\{[0-9a-f]', b'guid="{0', data, count=1)
-            dst.writestr(item, data)
-    res = subprocess.run([sys.executable, "-m", "fmpy", "simulate", str(edited),
-                          "--stop-time", "0.001"], capture_output=True, text=True, timeout=120)
+    edited = edited_fmu(fmus["native"], tmp_path / "edited.fmu", lambda name, data: re.sub(
+        rb'guid="\{[0-9a-f]', b'guid="{0', data, count=1) if name == "modelDescription.xml"
+        else data)
+    res = fmpy_simulate(edited)
     assert res.returncode != 0
     assert "does not match this binary" in res.stdout + res.stderr
 
@@ -448,21 +217,6 @@ def test_extraction_path_with_non_ascii_and_percent(params, fmus, tmp_path):
     res = simulate_fmu(str(folder), start_values={"pad": "soft"}, stop_time=0.001,
                        step_size=1e-4)
     assert res["rail_displacement"][-1] == load_fit(params, "soft")["static_deflection"]
-
-
-def test_instances_are_independent(params, unzipped):
-    h, fa = steps_and_forces(200, seed=11)
-    fb = 2e5 - fa
-    a, b = Slave(unzipped, "native", "soft", "w1"), Slave(unzipped, "native", "stiff", "w2")
-    ga, gb = [], []
-    for x, y, hi in zip(fa, fb, h):
-        ga.append(a.step(x, hi))
-        gb.append(b.step(y, hi))
-    a.close(), b.close()
-    for pad, f, g in (("soft", fa, ga), ("stiff", fb, gb)):
-        s = Slave(unzipped, "native", pad)
-        assert [s.step(x, hi) for x, hi in zip(f, h)] == g
-        s.close()
 
 
 # ---- portability, life cycle, memory -------------------------------------------------

@@ -30,7 +30,7 @@ from railtrack.frequency.receptance import rail_receptance
 from railtrack.statespace.scheduled import simulate_scheduled
 from railtrack.statespace.siso import StateSpace, passivity
 # the fixtures unzipped (of this module's fmus) and host, the fmpy driver and the C host
-from test_native_fmu import Slave, host, run_host, unzipped  # noqa: F401
+from fmu_driver import Slave, host, run_host, unzipped  # noqa: F401
 
 PADS = ("soft", "medium", "stiff")
 F_CHECK = np.geomspace(6.0, 700.0, 240)

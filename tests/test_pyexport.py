@@ -20,9 +20,8 @@ import pytest
 from railtrack.fmu.build import build_fmu, build_fmus
 from railtrack.fmu.pyexport import build_export_library
 
-from test_native_fmu import host  # noqa: F401  (the C host, compiled once)
-from test_pythonfmu_hosts import (DRIVER, PYTHON_SITE, libpython, needs_libpython,
-                                  run_in_folder, run_python)
+from fmu_driver import DRIVER, MEMORY_PER_CYCLE, host, run_python  # noqa: F401 (a fixture)
+from test_pythonfmu_hosts import PYTHON_SITE, libpython, needs_libpython, run_in_folder
 
 ODD = "Jos\u00e9 #%& x"  # the resource URI escapes every one of these characters
 
@@ -137,20 +136,7 @@ def test_memory_flat_over_300_instantiate_free_cycles(fmus):
     20 to warm up, in fmpy: <= 10 kB per cycle (issue 21). Measured 1.8 kB per cycle
     (PythonFMU's library with the same slave 2.7 kB, the native FMU 1.9 kB: fmpy's own
     share)."""
-    code = DRIVER.format(path=str(fmus["railtrack"])) + """
-def rss():
-    with open("/proc/self/statm") as f:
-        return int(f.read().split()[1]) * 4096
-for k in range(20):
-    run(instance(f"warm{k}"))
-gc.collect()
-before = rss()
-for k in range(300):
-    run(instance(f"i{k}"))
-gc.collect()
-print((rss() - before) / 300)
-"""
-    res = run_python(code)
+    res = run_python(DRIVER.format(path=str(fmus["railtrack"])) + MEMORY_PER_CYCLE)
     assert res.returncode == 0, res.stderr[-2000:]
     per_cycle = float(res.stdout.split()[-1])
     assert per_cycle <= 10e3, f"{per_cycle / 1e3:.1f} kB per instantiate/free cycle"

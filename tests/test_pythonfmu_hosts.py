@@ -24,7 +24,6 @@ import shutil
 import subprocess
 import sys
 import sysconfig
-import textwrap
 import zipfile
 from pathlib import Path
 
@@ -37,7 +36,7 @@ from railtrack.statespace.fits import load_fit
 from railtrack.fmu.native import STEP_SIZE, STOP_TIME
 from railtrack.fmu.pyexport import EXCEPTION_STATUS, export_choice
 
-from test_native_fmu import host  # noqa: F401  (the C host, compiled once)
+from fmu_driver import DRIVER, MEMORY_PER_CYCLE, host, run_python  # noqa: F401 (a fixture)
 
 PYTHON_SITE = str(Path(np.__file__).resolve().parent.parent)  # numpy for the embedded Python
 
@@ -53,45 +52,6 @@ def unzipped(fmus, tmp_path_factory):
         tmp_path_factory.mktemp(f"x_{k}"))))) for k, p in fmus.items()}
 
 
-def run_python(code, timeout=300):
-    """``code`` in a fresh Python process (a crash there fails the test, not the suite)."""
-    return subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True,
-                          text=True, timeout=timeout, cwd=Path(__file__).parent)
-
-
-# fmpy's FMU2Slave driving one instance, for the subprocesses below
-DRIVER = """
-import gc, sys
-from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave
-path = sys.argv[1] if len(sys.argv) > 1 else {path!r}
-md = read_model_description(path)
-folder = extract(path)
-
-def instance(name, static_load=None):
-    f = FMU2Slave(guid=md.guid, unzipDirectory=folder,
-                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
-    f.instantiate()
-    f.setupExperiment(startTime=0.0)
-    if static_load is not None:
-        f.setReal([4], [static_load])
-    f.enterInitializationMode()
-    return f
-
-def run(f, n=10, force=1.1e5):
-    f.exitInitializationMode()
-    t = 0.0
-    for i in range(n):
-        f.setReal([0], [force])
-        f.doStep(t, 1e-4)
-        t += 1e-4
-    w = f.getReal([1])[0]
-    f.terminate()
-    f.freeInstance()
-    return w
-"""
-
-
 # ---- D3: memory over instantiate/free cycles -------------------------------------------
 
 @pytest.mark.parametrize("kind", ["python", "native"])
@@ -100,20 +60,7 @@ def test_memory_flat_over_300_instantiate_free_cycles(fmus, kind):
     20 to warm up: <= 10 kB per cycle (issue 21). Measured: PythonFMU slave 2.3-2.7
     kB/cycle (131 kB before the entry script, 19.5 kB while every instance parsed its
     fits), native 1.7-1.9 kB (fmpy's own share); a minimal PythonFMU slave 6.9 kB."""
-    code = DRIVER.format(path=str(fmus[kind])) + """
-def rss():
-    with open("/proc/self/statm") as f:
-        return int(f.read().split()[1]) * 4096
-for k in range(20):
-    run(instance(f"warm{k}"))
-gc.collect()
-before = rss()
-for k in range(300):
-    run(instance(f"i{k}"))
-gc.collect()
-print((rss() - before) / 300)
-"""
-    res = run_python(code)
+    res = run_python(DRIVER.format(path=str(fmus[kind])) + MEMORY_PER_CYCLE)
     assert res.returncode == 0, res.stderr[-2000:]
     per_cycle = float(res.stdout.split()[-1])
     assert per_cycle <= 10e3, f"{kind}: {per_cycle / 1e3:.1f} kB per instantiate/free cycle"

@@ -108,6 +108,15 @@ def test_the_cli_is_a_package_of_command_groups():
     assert not list(PKG.glob("cli_*.py")), "the command line lives in railtrack/cli/"
 
 
+@pytest.mark.parametrize("path,dotted", list(modules()), ids=lambda x: str(x))
+def test_the_cli_is_the_top_layer(path, dotted):
+    """Nothing of the library imports the command line (study, plots sit beside it)."""
+    if dotted == "cli" or dotted.startswith("cli."):
+        return
+    cli = [t for t in imports_of(path, dotted) if t == "cli" or t.startswith("cli.")]
+    assert not cli, f"railtrack.{dotted} imports the command line: {cli}"
+
+
 @pytest.mark.parametrize("path,dotted", CLI, ids=lambda x: str(x))
 def test_no_cli_module_imports_a_private_name_of_another(path, dotted):
     private = [f"{target}.{n}" for target, names in _import_froms(path, dotted)

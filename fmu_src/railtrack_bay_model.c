@@ -222,16 +222,10 @@ static const rt_coeffs *coeffs(rt_instance *m, double h)
         const rt_bay_block *b = &f->blocks[k];
         cplx z = {b->a * h, -b->b * h};        /* mu = a - i b */
         cplx ez, phi[4], beta = {b->B1, b->two ? b->B2 : 0.0};
-        double hk = h;
         phis(z, &ez, phi);
         c->E[k][0] = ez.re;
         c->E[k][1] = ez.im;
-        for (int j = 0; j < 4; j++) {
-            cplx g = cmul(beta, phi[j]);
-            c->G[k][j][0] = g.re * hk;
-            c->G[k][j][1] = g.im * hk;
-            hk *= h;
-        }
+        block_gains(beta, phi, h, h, c->G[k]);
     }
     c->h = h;
     return c;

@@ -416,12 +416,7 @@ static const rt_coeffs *coeffs(rt_instance *m, double h)
         for (int p = 0; p < RT_NP; p++) {
             cplx beta = {b->B1[p], b->two ? b->B2[p] : 0.0};
             double hk = m->scheduled ? h * c->ef : h;
-            for (int j = 0; j < 4; j++) {
-                cplx g = cmul(beta, phi[j]);
-                c->G[k][p][j][0] = g.re * hk;
-                c->G[k][p][j][1] = g.im * hk;
-                hk *= h;
-            }
+            block_gains(beta, phi, hk, h, c->G[k][p]);
         }
     }
     c->h = h;

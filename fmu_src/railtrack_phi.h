@@ -71,4 +71,19 @@ static inline void phis(cplx z, cplx *ez, cplx phi[4])
     }
 }
 
+/* The input gains of one modal block over a step h, G[j] = beta phi_{j+1} hk h^j (j = 0..3,
+ * re and im): the response to the j-th Taylor coefficient of the force, from the
+ * phi-functions of mu h and beta = (B1, B2); hk the first factor (h, or h e_f when the
+ * force is filtered) */
+static inline void block_gains(cplx beta, const cplx phi[4], double hk, double h,
+                               double G[4][2])
+{
+    for (int j = 0; j < 4; j++) {
+        cplx g = cmul(beta, phi[j]);
+        G[j][0] = g.re * hk;
+        G[j][1] = g.im * hk;
+        hk *= h;
+    }
+}
+
 #endif

@@ -180,3 +180,42 @@ def profile_roughness(x, r, speed, duration, step, where="--roughness-profile"):
             f"{speed / (2 * dx):.4g} Hz at {speed * 3.6:g} km/h, below the {f_top:g} Hz the run "
             f"needs; allowed: spacing <= {speed / (2 * f_top):.4g} m")
     return Profile(x, r, speed)
+
+
+def _rate_of(roughness):
+    """A function ``t -> r'(t)`` (m/s) for the roughness kinds railtrack makes."""
+    if isinstance(roughness, Harmonics):
+        d = Harmonics(roughness.f, roughness.amplitude * 2 * np.pi * roughness.f,
+                      roughness.phase + np.pi / 2, roughness.period)
+        return d.sample
+    if isinstance(roughness, Defect):
+        def rate(t):
+            s = np.asarray(t, dtype=float) * roughness.speed - roughness.start
+            if roughness.kind == "flat":
+                s = np.where(s >= 0, np.mod(s, 2 * np.pi * roughness.wheel_radius), s)
+            inside = (s >= 0) & (s <= roughness.length)
+            k = 2 * np.pi / roughness.length
+            return np.where(inside, -0.5 * roughness.depth * k * roughness.speed
+                            * np.sin(k * s), 0.0)
+        return rate
+
+    def rate(t, dt=1e-7):  # any other roughness: central difference
+        t = np.asarray(t, dtype=float)
+        return (roughness.sample(t + dt) - roughness.sample(t - dt)) / (2 * dt)
+    return rate
+
+
+def _ramped(roughness, ramp):
+    """``t -> (r, r')`` with the raised-cosine fade-in over ``ramp`` s."""
+    rate = _rate_of(roughness)
+
+    def at(t):
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        r, dr = roughness.sample(t), rate(t)
+        if ramp > 0:
+            inside = t < ramp
+            w = np.where(inside, 0.5 * (1 - np.cos(np.pi * t / ramp)), 1.0)
+            dw = np.where(inside, 0.5 * np.pi / ramp * np.sin(np.pi * t / ramp), 0.0)
+            r, dr = r * w, dr * w + r * dw
+        return r, dr
+    return at

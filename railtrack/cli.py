@@ -414,8 +414,9 @@ def _roughness(args, p, speed, step=None):
                                  f"drop it for --roughness {args.roughness}")
     # their defaults, once it is known that they were not given for another kind
     args.seed = 0 if args.seed is None else args.seed
-    args.defect = "flat" if args.defect is None else args.defect
-    args.length = 0.05 if args.length is None else args.length
+    if args.roughness == "defect":  # not for the others: a second call checks them again
+        args.defect = "flat" if args.defect is None else args.defect
+        args.length = 0.05 if args.length is None else args.length
     if args.roughness == "profile":
         if args.roughness_profile is None:
             raise ParameterError("--roughness profile needs --roughness-profile FILE.csv "
@@ -545,9 +546,9 @@ def cmd_simulate(args):
 def emit_run(args, out, cols, meta, run, info, **extra):
     """Write a simulate table and its sidecar atomically, then print the summary
     (``extra`` keys added)."""
+    from .timedomain.compiled import write_csv  # numpy.savetxt's bytes, formatted in C
     data = np.column_stack([cols[k] for k in cols])
-    _write_atomic(out, lambda t: np.savetxt(t, data, delimiter=",", header=",".join(cols),
-                                            comments="", fmt="%.12g"),
+    _write_atomic(out, lambda t: write_csv(t, data, ",".join(cols)),
                   (out.with_suffix(".json"), lambda t: t.write_text(json.dumps(meta, indent=1))))
     summary = {"duration": run.meta["duration"], "steps": run.meta["steps"],
                "wall_time": run.wall_time, "max_contact_force": run.meta["max_contact_force"],

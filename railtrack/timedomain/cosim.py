@@ -296,7 +296,8 @@ def run_grid(track, params, duration, h, output_interval=None, load=None):
 
 
 def simulate(track, params, roughness, duration, step=None, scheme="hermite", progress=None,
-             ramp=0.0, output_interval=None, tolerance=0.01, guard=True, load=None):
+             ramp=0.0, output_interval=None, tolerance=0.01, guard=True, load=None,
+             master="auto"):
     """Couple ``track`` to the wheel and Hertz contact.
 
     Parameters
@@ -325,6 +326,11 @@ def simulate(track, params, roughness, duration, step=None, scheme="hermite", pr
     load : float, optional
         Static wheel load, N (default: the parameter set's): the wheel's weight, the
         static contact approach and the load ``track`` must be linearised at.
+    master : {"auto", "python"}
+        ``auto``: the hermite scheme's regular steps in compiled code where it can be
+        built and the track is a one-wheel native FMU (:mod:`railtrack.timedomain.compiled`),
+        else in Python; ``python``: always in Python (the reference). The same results to
+        round-off; ``meta["master"]`` says which ran, ``meta["master_note"]`` why not compiled.
     """
     duration = positive("--duration", duration, "s")
     require(scheme in SCHEMES, f"--scheme must be one of {', '.join(SCHEMES)}, got {scheme!r}")
@@ -344,8 +350,18 @@ def simulate(track, params, roughness, duration, step=None, scheme="hermite", pr
     delta0 = (Q / C_c) ** (2 / 3)
     report = max(n // 100, 1)
     t0 = time.perf_counter()
-    loop = _hermite if scheme == "hermite" else _held
-    loop(track, rough_at, n, h, M, Q, C_c, delta0, scheme, rec, progress, report)
+    require(master in ("auto", "python"), f"master must be auto or python, got {master!r}")
+    factory, note = None, None
+    if scheme == "hermite":
+        if master == "auto" and getattr(track, "hermite_table", None) is None:
+            from .compiled import hermite_master
+            factory, note = hermite_master(track)
+        else:
+            note = "master='python'" if master == "python" else "a time-varying track"
+        _hermite(track, rough_at, n, h, M, Q, C_c, delta0, scheme, rec, progress, report,
+                 master=factory)
+    else:
+        _held(track, rough_at, n, h, M, Q, C_c, delta0, scheme, rec, progress, report)
     wall = time.perf_counter() - t0
     t, F, u, w, v, wv, r = rec.cols
     meta = {"steps": n, "step": h, "duration": round(n * h, 12), "scheme": scheme, "ramp": ramp,
@@ -354,6 +370,8 @@ def simulate(track, params, roughness, duration, step=None, scheme="hermite", pr
             "max_contact_force": rec.fmax, "min_contact_force": rec.fmin,
             "contact_lost": rec.any_lost, "contact_events": rec.events,
             "contact_force_at": "step end" if scheme == "hermite" else "held over the step",
+            "master": "python" if factory is None else "compiled",
+            **({"master_note": note} if factory is None and note else {}),
             **{k: v for k, v in info.items() if k != "tolerance"}}
     if info:
         meta["tolerance"] = info["tolerance"]

@@ -118,8 +118,15 @@ class _HermiteStep:
         self.kd0, self.kv0 = (Kd @ T0).tolist(), (Kv @ T0).tolist()
 
 
-def _hermite(track, rough_at, n, h, M, Q, C_c, delta0, scheme, rec, progress, report):
-    """The implicit cubic Hermite coupling (module docstring)."""
+def _hermite(track, rough_at, n, h, M, Q, C_c, delta0, scheme, rec, progress, report,
+             master=None):
+    """The implicit cubic Hermite coupling (module docstring).
+
+    ``master``: a factory of the compiled regular step
+    (:func:`railtrack.timedomain.compiled.hermite_master`), or ``None`` for this loop in
+    Python alone. The compiled loop takes the regular steps (the same arithmetic as the
+    inline step below) and hands every other step to :func:`advance` here.
+    """
     w0 = track.w0
     consts = {}
 
@@ -130,7 +137,8 @@ def _hermite(track, rough_at, n, h, M, Q, C_c, delta0, scheme, rec, progress, re
         return c
 
     nodes = np.arange(n + 1) * h
-    r_nodes, dr_nodes = (x.tolist() for x in rough_at(nodes))
+    r_arr, dr_arr = rough_at(nodes)
+    r_nodes, dr_nodes = r_arr.tolist(), dr_arr.tolist()
     # state, dynamic parts: wheel du, dv; rail dw, dwv; force F (total), rate G
     st = {"du": 0.0, "dv": 0.0, "dw": 0.0, "dwv": 0.0, "F": Q, "G": 0.0,
           "r": r_nodes[0], "dr": dr_nodes[0]}
@@ -274,7 +282,19 @@ def _hermite(track, rough_at, n, h, M, Q, C_c, delta0, scheme, rec, progress, re
     Wv0, Wv1, Wv2, Wv3 = k0.Wv
     F, G, du, dv, dw, dwv = Q, 0.0, 0.0, 0.0, 0.0, 0.0
     s_prev = (Q / C_c) ** (1 / 3)
-    for kstep in range(n):
+    fast = None
+    if master is not None and vary is None:
+        fast = master(k0, h, Q, C_c, delta0, w0, (E, Bc, c4, c3), r_arr, dr_arr, rec)
+    kstep = 0
+    while kstep < n:
+        if fast is not None:  # regular steps up to the next progress report, compiled
+            stop = min(n, (kstep // report + 1) * report)
+            kstep, (F, G, du, dv, dw, dwv, s_prev) = fast(kstep, stop,
+                                                          (F, G, du, dv, dw, dwv, s_prev))
+            if kstep == stop:
+                if progress is not None and kstep % report == 0:
+                    progress(kstep)
+                continue
         t = kstep * h
         rec.row(kstep, (t, F, w0 + delta0 + du, w0 + dw, dv, dwv, r_nodes[kstep]))
         r1, dr1 = r_nodes[kstep + 1], dr_nodes[kstep + 1]
@@ -283,7 +303,7 @@ def _hermite(track, rough_at, n, h, M, Q, C_c, delta0, scheme, rec, progress, re
             a, b, c, e, kd00, kd01, kv00, kv01 = vary(t + h)
             E, Bc = 1.5 * e * C_c, 1.5 * b * C_c
             c4, c3 = C_c * (a * E - Bc * c), -(a * C_c + E)
-        if F > 0.0:
+        if F > 0.0 and fast is None:  # (the compiled loop found this step not regular)
             ckpt()
             wf, wvf = tstep(t, h, Q)
             rback()
@@ -339,6 +359,7 @@ def _hermite(track, rough_at, n, h, M, Q, C_c, delta0, scheme, rec, progress, re
             rec.note(F, not ok)
         if progress is not None and (kstep + 1) % report == 0:
             progress(kstep + 1)
+        kstep += 1
     rec.row(n, (n * h, F, w0 + delta0 + du, w0 + dw, dv, dwv, r_nodes[n]))
 
 

@@ -55,7 +55,25 @@ def plant(ss, wheel_mass, rate_extra=None):
     return A, B, c_delta, c_rate, -float(ss.C @ ss.B)
 
 
+_MAPS = {}  # step maps made in this process (the step choice and the guards ask again)
+
+
 def step_map(ss, wheel_mass, k_contact, h, scheme, rate_extra=None):
+    """:func:`_step_map`, remembered for the same model, wheel, contact, step and scheme
+    (a copy returned each time)."""
+    key = (ss.A.tobytes(), ss.B.tobytes(), ss.C.tobytes(), float(wheel_mass),
+           float(k_contact), float(h), scheme,
+           None if rate_extra is None else np.asarray(rate_extra, dtype=float).tobytes())
+    got = _MAPS.get(key)
+    if got is None:
+        if len(_MAPS) >= 256:
+            _MAPS.clear()
+        got = _MAPS[key] = _step_map(ss, wheel_mass, k_contact, h, scheme, rate_extra)
+    M, N, row, fr, shift = got
+    return M.copy(), N.copy(), row.copy(), fr.copy(), shift
+
+
+def _step_map(ss, wheel_mass, k_contact, h, scheme, rate_extra=None):
     """``(M, N, force_row, shift)`` of one scheme at step ``h`` (s) (``rate_extra``: as
     :func:`plant`).
 

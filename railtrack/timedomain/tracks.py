@@ -171,10 +171,19 @@ class TrackFMU:
         try:
             w, wv = self._fast.step(t, h, values)
         except FMIStatusError as exc:  # above fmi2Warning: discard, error, fatal
-            raise RailtrackError(f"the track FMU refused the step at t = {t:.9g} s (force "
-                                 f"{force:.6g} N): status {STATUS.get(exc.status, exc.status)}; "
-                                 "the reason is in the FMU's log") from None
+            raise self.step_error(t, force, exc.status) from None
         return w, wv
+
+    def step_error(self, t, force, status):
+        """The error of a step at ``t`` (s) with ``force`` (N) that the FMU refused with
+        FMI ``status`` (also raised for the compiled loop, :mod:`railtrack.timedomain.compiled`)."""
+        return RailtrackError(f"the track FMU refused the step at t = {t:.9g} s (force "
+                              f"{force:.6g} N): status {STATUS.get(status, status)}; "
+                              "the reason is in the FMU's log")
+
+    def state_error(self, which):
+        """The error of a failed ``which = "save"`` or ``"restore"`` of the FMU state."""
+        return RailtrackError(f"the track FMU {self.path} could not {which} its state")
 
     def checkpoint(self):
         """Remember the current FMU state (one slot, reused; for PythonFMU, which allocates
@@ -182,14 +191,13 @@ class TrackFMU:
         try:
             self._fast.save_state()
         except FMIStatusError:
-            raise RailtrackError(f"the track FMU {self.path} could not save its state") from None
+            raise self.state_error("save") from None
 
     def rollback(self):
         try:
             self._fast.restore_state()
         except FMIStatusError:
-            raise RailtrackError(f"the track FMU {self.path} could not restore its state") \
-                from None
+            raise self.state_error("restore") from None
 
     def to_equilibrium(self):
         """The state right after initialisation: the static equilibrium at the start time."""

@@ -1,0 +1,310 @@
+/* The harness's per-step arithmetic in C: the regular step of the implicit cubic Hermite
+ * coupling (railtrack/timedomain/schemes.py, _hermite) for one wheel on a native track FMU,
+ * and the CSV formatter of the simulate table.
+ *
+ * Not part of any FMU: railtrack compiles it into a small library (railtrack/timedomain/
+ * compiled.py) and calls it through ctypes. The stepping loop calls the FMU's own FMI 2.0
+ * functions (fmi2SetReal, fmi2DoStep, fmi2GetReal, fmi2GetFMUstate, fmi2SetFMUstate), whose
+ * addresses the caller takes from the library fmpy loaded, on the instance fmpy created.
+ *
+ * rt_hermite_run does exactly what the Python loop does for a regular step (in contact at
+ * both ends, the cubic force non-negative), in the same order of operations (built with
+ * -ffp-contract=off, so that no multiply-add is fused), and returns at the first step that
+ * is not regular: the Python loop takes that one (halving, contact loss, impact) and calls
+ * again. No allocation and no stdio in the stepping path.
+ */
+#include <math.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <string.h>
+
+#if defined(_WIN32)
+#define RT_EXPORT __declspec(dllexport)
+#else
+#define RT_EXPORT __attribute__((visibility("default")))
+#endif
+
+typedef int (*rt_set_real)(void *, const unsigned *, size_t, const double *);
+typedef int (*rt_do_step)(void *, double, double, int);
+typedef int (*rt_get_real)(void *, const unsigned *, size_t, double *);
+typedef int (*rt_get_state)(void *, void **);
+typedef int (*rt_set_state)(void *, void *);
+
+/* The FMU: instance, functions, the FMU-state slot (the caller's), value references of the
+ * four Taylor inputs and the two outputs (rail displacement, rail velocity). */
+typedef struct {
+    void *component;
+    rt_set_real set_real;
+    rt_do_step do_step;
+    rt_get_real get_real;
+    rt_get_state get_state;
+    rt_set_state set_state;
+    void **state;
+    unsigned vr_in[4];
+    unsigned vr_out[2];
+} rt_fmu;
+
+/* Per-step-size constants (schemes.py, _HermiteStep) and the run's constants. */
+typedef struct {
+    double h, Q, C_c, delta0, w0;
+    double a, b, c, e, E, Bc, c4, c3;
+    double kd00, kd01, kv00, kv01;
+    double t20, t21, t30, t31, u20, u21, u30, u31;
+    double Wu[4], Wv[4];
+} rt_hermite;
+
+/* The loop's state, in and out: F, G, du, dv, dw, dwv, s_prev, fmax, fmin, lost_since. */
+enum { S_F, S_G, S_DU, S_DV, S_DW, S_DWV, S_SPREV, S_FMAX, S_FMIN, S_LOST, S_N };
+
+/* What failed, for the caller's message: the call (1 step, 2 save state, 3 restore state),
+ * its status, the time and the force of the step. */
+typedef struct {
+    int call, status;
+    double t, force;
+} rt_error;
+
+static int fmu_step(const rt_fmu *f, double t, double h, const double *u, double *out)
+{
+    int s = f->set_real(f->component, f->vr_in, 4, u);
+    if (s > 1)
+        return s;
+    s = f->do_step(f->component, t, h, 1);
+    if (s > 1)
+        return s;
+    s = f->get_real(f->component, f->vr_out, 2, out);
+    return s > 1 ? s : 0;
+}
+
+/* Regular steps k0 <= k < k1; returns the first k not taken (k1 when all were taken, -1
+ * after an FMI failure, described in *err). Rows every `every` steps into cols[0..6]
+ * (t, F, wheel, rail, wheel velocity, rail velocity, roughness) and lost[]. */
+RT_EXPORT long rt_hermite_run(const rt_fmu *f, const rt_hermite *k, long k0, long k1,
+                    const double *r_nodes, const double *dr_nodes, long every,
+                    double *const *cols, int8_t *lost, double *st, rt_error *err)
+{
+    const double h = k->h, Q = k->Q, C_c = k->C_c, delta0 = k->delta0, w0 = k->w0;
+    const double a = k->a, c = k->c, E = k->E, Bc = k->Bc, c4 = k->c4, c3 = k->c3;
+    double F = st[S_F], G = st[S_G], du = st[S_DU], dv = st[S_DV], dw = st[S_DW];
+    double dwv = st[S_DWV], s_prev = st[S_SPREV], fmax = st[S_FMAX], fmin = st[S_FMIN];
+    int lost_since = st[S_LOST] != 0.0;
+    double u[4], out[2];
+    long kk;
+    for (kk = k0; kk < k1; kk++) {
+        const double t = (double)kk * h;
+        double r1, dr1, wf, wvf, f00, P, qq, c1, c0, x, beta2, beta1, y;
+        double F1, G1, dF1, a2, a3, qa, qb, disc;
+        int i, s, positive_, zero_der;
+        if (!(F > 0.0))
+            break;
+        r1 = r_nodes[kk + 1];
+        dr1 = dr_nodes[kk + 1];
+        /* free response: the static force over the step, rolled back */
+        s = f->get_state(f->component, f->state);
+        if (s > 1) {
+            err->call = 2, err->status = s, err->t = t, err->force = Q;
+            kk = -1;
+            break;
+        }
+        u[0] = Q, u[1] = 0.0, u[2] = 0.0, u[3] = 0.0;
+        s = fmu_step(f, t, h, u, out);
+        if (s) {
+            err->call = 1, err->status = s, err->t = t, err->force = Q;
+            kk = -1;
+            break;
+        }
+        wf = out[0], wvf = out[1];
+        s = f->set_state(f->component, *f->state);
+        if (s > 1) {
+            err->call = 3, err->status = s, err->t = t, err->force = Q;
+            kk = -1;
+            break;
+        }
+        f00 = F - Q;
+        P = (delta0 + du + dv * h - (wf - w0) + r1 + k->kd00 * f00 + k->kd01 * G) - a * Q;
+        if (!(P > 0.0))
+            break;
+        qq = dv - wvf + dr1 + k->kv00 * f00 + k->kv01 * G - c * Q;
+        c1 = E * P - Bc * qq, c0 = -P;
+        x = s_prev;
+        zero_der = 0;
+        for (i = 0; i < 30; i++) {
+            const double val = (((c4 * x + c3) * x + 1.0) * x + c1) * x + c0;
+            const double der = ((4 * c4 * x + 3 * c3) * x + 2.0) * x + c1;
+            double stp;
+            if (der == 0.0) { /* Python divides by zero here; the general step decides */
+                zero_der = 1;
+                break;
+            }
+            stp = val / der;
+            x -= stp;
+            if (fabs(stp) <= 4e-16 * x)
+                break;
+        }
+        if (zero_der)
+            break;
+        if (!(x > 0.0 && fabs((((c4 * x + c3) * x + 1.0) * x + c1) * x + c0) <= 1e-12 * P))
+            break;
+        beta2 = 1.0 - E * x, beta1 = -Bc * x;
+        y = (fabs(beta2) >= fabs(beta1) ? (qq + c * C_c * pow(x, 3)) / beta2
+             : -(x * x - P - a * C_c * pow(x, 3)) / beta1);
+        F1 = C_c * pow(x, 3);
+        G1 = 1.5 * C_c * x * y;
+        dF1 = F1 - Q;
+        a2 = k->t20 * f00 + k->t21 * G + k->u20 * dF1 + k->u21 * G1;
+        a3 = k->t30 * f00 + k->t31 * G + k->u30 * dF1 + k->u31 * G1;
+        /* the cubic stays >= 0: F > 0 and F1 > 0, check its interior minimum */
+        positive_ = 1;
+        qa = a3 / 2, qb = a2;
+        disc = qb * qb - 4 * qa * G;
+        if (qa != 0.0 && disc >= 0.0) {
+            const double sq = sqrt(disc);
+            const double taus[2] = {(-qb - sq) / (2 * qa), (-qb + sq) / (2 * qa)};
+            for (i = 0; i < 2; i++) {
+                const double tau = taus[i];
+                if (0.0 < tau && tau < h
+                    && F + tau * (G + tau * (a2 / 2 + tau * a3 / 6)) < -1e-12 * Q)
+                    positive_ = 0;
+            }
+        }
+        if (!positive_)
+            break;
+        /* a regular step: its row (the state at its start), then the step */
+        if (kk % every == 0) {
+            long j = kk / every;
+            cols[0][j] = t;
+            cols[1][j] = F;
+            cols[2][j] = w0 + delta0 + du;
+            cols[3][j] = w0 + dw;
+            cols[4][j] = dv;
+            cols[5][j] = dwv;
+            cols[6][j] = r_nodes[kk];
+            lost[j] = (int8_t)lost_since;
+            lost_since = 0;
+        }
+        u[0] = F, u[1] = G, u[2] = a2, u[3] = a3;
+        s = fmu_step(f, t, h, u, out);
+        if (s) {
+            err->call = 1, err->status = s, err->t = t, err->force = F;
+            kk = -1;
+            break;
+        }
+        {
+            const double du1 = du + dv * h + k->Wu[0] * f00 + k->Wu[1] * G + k->Wu[2] * a2
+                               + k->Wu[3] * a3;
+            dv = dv + k->Wv[0] * f00 + k->Wv[1] * G + k->Wv[2] * a2 + k->Wv[3] * a3;
+            du = du1;
+        }
+        dw = out[0] - w0, dwv = out[1], F = F1, G = G1, s_prev = x;
+        if (F > fmax)
+            fmax = F;
+        if (F < fmin)
+            fmin = F;
+    }
+    st[S_F] = F, st[S_G] = G, st[S_DU] = du, st[S_DV] = dv, st[S_DW] = dw, st[S_DWV] = dwv;
+    st[S_SPREV] = s_prev, st[S_FMAX] = fmax, st[S_FMIN] = fmin;
+    st[S_LOST] = lost_since ? 1.0 : 0.0;
+    return kk;
+}
+
+/* "%.12g" of v into out (at least 32 bytes), as Python formats it (nan without a sign);
+ * returns the length. Twelve digits from one correctly rounded scaling by an exact power
+ * of ten; a value whose scaled fraction lies within two ulps of a half (where that
+ * rounding could decide the digit), or beyond the exact powers, goes to snprintf. */
+static int format_g12(double v, char *out)
+{
+    static const double p10[23] = {1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10,
+                                   1e11, 1e12, 1e13, 1e14, 1e15, 1e16, 1e17, 1e18, 1e19,
+                                   1e20, 1e21, 1e22};
+    char digits[12];
+    double a, scaled, fl, n;
+    int e, p, i, len = 0, last, tries;
+    if (isnan(v)) {
+        memcpy(out, "nan", 4);
+        return 3;
+    }
+    if (v == 0.0 || isinf(v))
+        return snprintf(out, 32, "%.12g", v);
+    a = fabs(v);
+    e = (int)floor(log10(a));
+    for (tries = 0; tries < 3; tries++) {
+        p = 11 - e;
+        if (p > 22 || p < -22)
+            return snprintf(out, 32, "%.12g", v);
+        scaled = p >= 0 ? a * p10[p] : a / p10[-p];
+        if (scaled >= 1e12) { /* log10 rounded: one decade off */
+            e += 1;
+            continue;
+        }
+        if (scaled < 1e11) {
+            e -= 1;
+            continue;
+        }
+        fl = floor(scaled);
+        if (fabs(scaled - fl - 0.5) <= 2 * (nextafter(scaled, INFINITY) - scaled))
+            return snprintf(out, 32, "%.12g", v);
+        n = scaled - fl > 0.5 ? fl + 1.0 : fl;
+        if (n >= 1e12) { /* rounded up to the next decade: 1.00000000000e(e+1) */
+            n = 1e11;
+            e += 1;
+        }
+        break;
+    }
+    if (tries == 3)
+        return snprintf(out, 32, "%.12g", v);
+    {
+        long long m = (long long)n;
+        for (i = 11; i >= 0; i--) {
+            digits[i] = (char)('0' + m % 10);
+            m /= 10;
+        }
+    }
+    for (last = 11; last > 0 && digits[last] == '0'; last--)
+        ;
+    if (v < 0)
+        out[len++] = '-';
+    if (e < -4 || e >= 12) {
+        out[len++] = digits[0];
+        if (last > 0) {
+            out[len++] = '.';
+            for (i = 1; i <= last; i++)
+                out[len++] = digits[i];
+        }
+        len += snprintf(out + len, 8, "e%c%02d", e < 0 ? '-' : '+', e < 0 ? -e : e);
+        return len;
+    }
+    if (e < 0) {
+        out[len++] = '0';
+        out[len++] = '.';
+        for (i = 0; i < -e - 1; i++)
+            out[len++] = '0';
+        for (i = 0; i <= last; i++)
+            out[len++] = digits[i];
+        return len;
+    }
+    for (i = 0; i <= e; i++)
+        out[len++] = digits[i];
+    if (last > e) {
+        out[len++] = '.';
+        for (i = e + 1; i <= last; i++)
+            out[len++] = digits[i];
+    }
+    return len;
+}
+
+/* Rows [0, rows) of the row-major table `data` (rows x ncols) as CSV, each value as
+ * Python's "%.12g" (format_g12), into buf; returns the bytes written, or -1 when buf
+ * (size bytes) is too small. */
+RT_EXPORT long rt_format_csv(const double *data, long rows, long ncols, char *buf, long size)
+{
+    long n = 0, i, j;
+    for (i = 0; i < rows; i++) {
+        for (j = 0; j < ncols; j++) {
+            if (size - n < 34)
+                return -1;
+            n += format_g12(data[i * ncols + j], buf + n);
+            buf[n++] = j + 1 < ncols ? ',' : '\n';
+        }
+    }
+    return n;
+}

@@ -1,0 +1,227 @@
+"""The harness's per-step arithmetic compiled: the hermite scheme's regular step for one wheel
+on a native track FMU, and the simulate table's CSV formatting.
+
+``fmu_src/master/railtrack_master.c`` is compiled by railtrack as it compiles the native FMU
+(the same compiler, ``$CC`` else ``cc``, and warnings as errors; :mod:`railtrack.fmu.native`),
+once per source and flags, into the FMU build folder (``fmu_build/`` in a source tree, the
+user's cache folder otherwise: :data:`railtrack.fmu.build.DEFAULT_OUT`), named by the digest
+of what it was built from, and loaded with ctypes. Its stepping loop calls the FMU's own FMI
+functions, taken from the library fmpy loaded, on fmpy's instance: nothing of the FMU changes.
+
+Without a C compiler (or off Linux and macOS, or with ``RAILTRACK_MASTER=python``) the Python
+loop runs instead (:func:`railtrack.timedomain.schemes._hermite`), with the same results; the
+run's metadata says which ran (``master``) and why (``master_note``).
+"""
+import ctypes
+import hashlib
+import os
+import shutil
+import sys
+from ctypes import POINTER, c_double, c_int, c_long, c_uint, c_void_p
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import RailtrackError
+from ..resources import FMU_SRC, scratch_dir
+
+__all__ = ["MASTER_SOURCE", "MASTER_ENV", "library", "hermite_master", "format_csv",
+           "write_csv"]
+
+MASTER_SOURCE = FMU_SRC / "master" / "railtrack_master.c"
+MASTER_ENV = "RAILTRACK_MASTER"
+"""``python``: never the compiled loop (the reference); unset or ``auto``: compiled when it
+can be built."""
+EXTRA_FLAGS = ("-fPIC", "-ffp-contract=off")  # no fused multiply-add: Python's rounding
+_LIB = {}
+
+
+class _Fmu(ctypes.Structure):
+    _fields_ = [("component", c_void_p), ("set_real", c_void_p), ("do_step", c_void_p),
+                ("get_real", c_void_p), ("get_state", c_void_p), ("set_state", c_void_p),
+                ("state", c_void_p), ("vr_in", c_uint * 4), ("vr_out", c_uint * 2)]
+
+
+_CONSTS = ("h", "Q", "C_c", "delta0", "w0", "a", "b", "c", "e", "E", "Bc", "c4", "c3",
+           "kd00", "kd01", "kv00", "kv01", "t20", "t21", "t30", "t31", "u20", "u21", "u30",
+           "u31")
+
+
+class _Hermite(ctypes.Structure):
+    _fields_ = [(n, c_double) for n in _CONSTS] + [("Wu", c_double * 4), ("Wv", c_double * 4)]
+
+
+class _Error(ctypes.Structure):
+    _fields_ = [("call", c_int), ("status", c_int), ("t", c_double), ("force", c_double)]
+
+
+def _target(folder):
+    from ..fmu.native import CFLAGS
+    cc = os.environ.get("CC", "cc")
+    key = hashlib.sha256(MASTER_SOURCE.read_bytes() + repr((cc, CFLAGS, EXTRA_FLAGS)).encode())
+    return Path(folder) / f"railtrack_master_{key.hexdigest()[:16]}.so", cc
+
+
+def library(folder=None):
+    """The compiled library (``ctypes.CDLL``), built when missing; ``(None, reason)`` when it
+    cannot be: ``(lib, None)`` otherwise. ``folder``: where it is cached (default the FMU
+    build folder; a folder that cannot be written: a temporary one for this process)."""
+    if os.environ.get(MASTER_ENV, "auto") == "python":
+        return None, f"{MASTER_ENV}=python"
+    if not (sys.platform.startswith("linux") or sys.platform == "darwin"):
+        return None, f"the compiled master is built on Linux and macOS only ({sys.platform})"
+    from ..fmu.build import DEFAULT_OUT
+    folder = Path(DEFAULT_OUT if folder is None else folder)
+    if folder in _LIB:
+        return _LIB[folder]
+    target, cc = _target(folder)
+    if shutil.which(cc) is None:
+        return None, f"no C compiler ({cc!r} not found; install gcc or set CC)"
+    try:
+        lib = _load(target, cc)
+    except (OSError, RailtrackError) as exc:
+        try:  # an unwritable cache folder: built for this process
+            with scratch_dir("railtrack_master_") as tmp:
+                lib = _load(Path(tmp) / target.name, cc)  # mapped after the file is removed
+        except (OSError, RailtrackError) as exc2:
+            return None, f"the compiled master could not be built ({exc}; {exc2})"
+    _declare(lib)
+    _LIB[folder] = (lib, None)
+    return _LIB[folder]
+
+
+def _load(target, cc):
+    """The library at ``target``, built when missing; rebuilt when it does not load (a
+    truncated or foreign file) or lacks the functions."""
+    if target.is_file():
+        try:
+            lib = ctypes.CDLL(str(target))
+            lib.rt_hermite_run, lib.rt_format_csv
+            return lib
+        except (OSError, AttributeError):
+            pass  # rebuilt below; a new file, so the mapping of the bad one is not reused
+    _build(target, cc)
+    lib = ctypes.CDLL(str(target))
+    if not all(hasattr(lib, f) for f in ("rt_hermite_run", "rt_format_csv")):
+        # the loader kept the foreign library of that path: a fresh path for this process
+        raise RailtrackError(f"{target} was replaced while loaded")
+    return lib
+
+
+def _build(target, cc):
+    from ..fmu.native import _compile
+    target.parent.mkdir(parents=True, exist_ok=True)
+    partial = target.with_name(f".{target.name}.pid{os.getpid()}.tmp")
+    try:
+        _compile(cc, [MASTER_SOURCE], [], partial, EXTRA_FLAGS)
+        partial.replace(target)  # atomic: another process sees the old file or the whole one
+    finally:
+        partial.unlink(missing_ok=True)
+
+
+def _declare(lib):
+    lib.rt_hermite_run.argtypes = [POINTER(_Fmu), POINTER(_Hermite), c_long, c_long, c_void_p,
+                                   c_void_p, c_long, c_void_p, c_void_p, c_void_p,
+                                   POINTER(_Error)]
+    lib.rt_hermite_run.restype = c_long
+    lib.rt_format_csv.argtypes = [c_void_p, c_long, c_long, c_void_p, c_long]
+    lib.rt_format_csv.restype = c_long
+
+
+def hermite_master(track):
+    """``(factory, note)``: a factory of the compiled regular step for ``track``, the
+    ``master`` argument of :func:`railtrack.timedomain.schemes._hermite`, or ``None`` and
+    why not (then the Python loop runs). Compiled for a one-wheel native FMU with the
+    cubic inputs (:class:`railtrack.timedomain.tracks.TrackFMU`); a PythonFMU, the
+    in-process model and multi-port FMUs keep the Python loop."""
+    fast = getattr(track, "_fast", None)
+    if fast is None or getattr(track, "n_ports", 1) != 1 or getattr(track, "_n_in", 0) != 4:
+        return None, "the compiled master steps one-wheel FMUs with the cubic inputs only"
+    if fast.fresh_state:
+        return None, "a PythonFMU track: the Python loop (its FMI calls dominate)"
+    lib, why = library()
+    if lib is None:
+        return None, why
+    return _factory(lib, track, fast), None
+
+
+def _factory(lib, track, fast):
+    dll = fast.slave.dll
+
+    def addr(name):
+        return ctypes.cast(dll[name], c_void_p).value
+
+    fmu = _Fmu(fast._c.value, addr("fmi2SetReal"), addr("fmi2DoStep"), addr("fmi2GetReal"),
+               addr("fmi2GetFMUstate"), addr("fmi2SetFMUstate"), ctypes.addressof(fast._state),
+               (c_uint * 4)(*fast._vr_in), (c_uint * 2)(*fast._vr_out))
+
+    def make(k, h, Q, C_c, delta0, w0, derived, r_arr, dr_arr, rec):
+        E, Bc, c4, c3 = derived
+        (kd00, kd01), (kv00, kv01) = k.kd0, k.kv0
+        (t20, t21), (t30, t31) = k.T0[2], k.T0[3]
+        (u20, u21), (u30, u31) = k.T1[2], k.T1[3]
+        const = _Hermite(h, Q, C_c, delta0, w0, k.a, k.b, k.c, k.e, E, Bc, c4, c3, kd00, kd01,
+                         kv00, kv01, t20, t21, t30, t31, u20, u21, u30, u31,
+                         (c_double * 4)(*k.Wu), (c_double * 4)(*k.Wv))
+        r_arr = np.ascontiguousarray(r_arr, dtype=float)
+        dr_arr = np.ascontiguousarray(dr_arr, dtype=float)
+        cols = (c_void_p * 7)(*(c.ctypes.data for c in rec.cols))
+        st = (c_double * 10)()
+        err = _Error()
+        keep = (r_arr, dr_arr, cols, const, fmu)  # alive as long as the closure
+
+        def run(k0, k1, state):
+            st[:7] = state
+            st[7], st[8], st[9] = rec.fmax, rec.fmin, float(rec.lost_since)
+            got = lib.rt_hermite_run(fmu, const, k0, k1, r_arr.ctypes.data,
+                                     dr_arr.ctypes.data, rec.every, cols,
+                                     rec.lost.ctypes.data, st, err)
+            assert keep
+            if got < 0:
+                raise _error(track, err)
+            rec.fmax, rec.fmin, rec.lost_since = st[7], st[8], bool(st[9])
+            return got, tuple(st[:7])
+        return run
+    return make
+
+
+def _error(track, err):
+    """The error :class:`~railtrack.timedomain.tracks.TrackFMU` raises for the same failure."""
+    if err.call == 2:
+        return track.state_error("save")
+    if err.call == 3:
+        return track.state_error("restore")
+    return track.step_error(err.t, err.force, err.status)
+
+
+def format_csv(data, lib=None):
+    """``data`` (rows, columns) float as CSV lines, each value as ``"%.12g" % value`` (what
+    ``numpy.savetxt(fmt="%.12g", delimiter=",")`` writes), bytes; ``None`` without the
+    compiled library."""
+    if lib is None:
+        lib, _ = library()
+        if lib is None:
+            return None
+    data = np.ascontiguousarray(data, dtype=float)
+    rows, ncols = data.shape
+    size = rows * ncols * 32 + 64
+    buf = ctypes.create_string_buffer(size)
+    n = lib.rt_format_csv(data.ctypes.data, rows, ncols, buf, size)
+    if n < 0:
+        raise RailtrackError("format_csv: buffer too small")  # cannot happen: 32 per value
+    return buf.raw[:n]
+
+
+def write_csv(path, data, header, block=65536):
+    """Write the table ``data`` (rows, columns) to ``path`` as ``numpy.savetxt(path, data,
+    delimiter=",", header=header, comments="", fmt="%.12g")`` does, in blocks of ``block``
+    rows formatted by the compiled library (``numpy.savetxt`` without it)."""
+    lib, _ = library()
+    if lib is None:
+        np.savetxt(path, data, delimiter=",", header=header, comments="", fmt="%.12g")
+        return
+    data = np.asarray(data, dtype=float)
+    with open(path, "wb") as fh:
+        fh.write(header.encode() + b"\n")
+        for i in range(0, data.shape[0], block):
+            fh.write(format_csv(data[i:i + block], lib))

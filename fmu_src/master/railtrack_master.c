@@ -209,8 +209,9 @@ RT_EXPORT long rt_hermite_run(const rt_fmu *f, const rt_hermite *k, long k0, lon
 
 /* "%.12g" of v into out (at least 32 bytes), as Python formats it (nan without a sign);
  * returns the length. Twelve digits from one correctly rounded scaling by an exact power
- * of ten; a value whose scaled fraction lies within two ulps of a half (where that
- * rounding could decide the digit), or beyond the exact powers, goes to snprintf. */
+ * of ten (rounding is monotonic, so only a scaled fraction of exactly one half is
+ * ambiguous: it and those within two ulps of it go to snprintf, which rounds the exact
+ * binary value half to even, as Python does), and so does anything beyond 1e+-22. */
 static int format_g12(double v, char *out)
 {
     static const double p10[23] = {1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10,

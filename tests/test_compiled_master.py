@@ -1,0 +1,160 @@
+"""The compiled master (``railtrack.timedomain.compiled``) against the Python loop it replaces.
+
+The reference is the hermite scheme's Python loop (``simulate(..., master="python")``) on the
+same native FMU: every column of the run and every metadata entry must agree. Measured: the
+two paths agree bitwise (difference 0) for random roughness, contact loss with impacts, and
+rows every few steps; the tolerance is 8 ulps of each column's largest value (a compiler or
+libm that rounds ``pow`` differently stays inside it). The CSV formatter is checked against
+Python's own ``"%.12g" %`` (what ``numpy.savetxt`` writes) on values chosen to be hard:
+rounding ties, values just below a decade, subnormals, signed zeros, infinities and NaN.
+"""
+import json
+import os
+
+import numpy as np
+import pytest
+
+from cli_run import run
+from railtrack.frequency.roughness import named_spectrum
+from railtrack.timedomain import compiled
+from railtrack.timedomain.cosim import TrackFMU, simulate
+from railtrack.timedomain.excitation import Defect, harmonic_roughness, random_roughness
+
+TOL = 8 * np.finfo(float).eps  # relative to each column's largest magnitude; measured 0
+
+
+@pytest.fixture(scope="module")
+def lib():
+    got, why = compiled.library()
+    if got is None:
+        pytest.skip(f"no compiled master here: {why}")
+    return got
+
+
+@pytest.fixture(scope="module")
+def native(tmp_path_factory, params):
+    from railtrack.fmu import build
+    if not hasattr(build, "build_fmus"):
+        pytest.skip("native FMUs not available in this build")
+    return build.build_fmus(tmp_path_factory.mktemp("native"), params.source,
+                            kinds=("native",))["native"]
+
+
+def both(native, params, rough, duration, **kw):
+    runs = {}
+    for master in ("python", "auto"):
+        track = TrackFMU(native, "medium")
+        try:
+            runs[master] = simulate(track, params, rough, duration, 2e-4, "hermite",
+                                    master=master, **kw)
+        finally:
+            track.close()
+    return runs["python"], runs["auto"]
+
+
+def assert_same(ref, new):
+    for name, col in ref.columns().items():
+        got = new.columns()[name]
+        assert got.shape == col.shape, name
+        scale = float(np.max(np.abs(col))) or 1.0
+        assert np.max(np.abs(got.astype(float) - col)) <= TOL * scale, name
+    assert ref.meta["master"] == "python" and new.meta["master"] == "compiled"
+    skip = {"master", "master_note"}
+    assert {k: v for k, v in ref.meta.items() if k not in skip} == \
+        {k: v for k, v in new.meta.items() if k not in skip}
+
+
+def test_random_roughness_at_160_kmh(lib, native, params):
+    """The issue's case (random roughness, 160 km/h, the chosen step 2e-4 s), 1 s."""
+    speed = 160 / 3.6
+    rough = random_roughness(named_spectrum("parameter-set", params), speed, 1.0, 20.0,
+                             1000.0, 3)
+    ref, new = both(native, params, rough, 1.0, ramp=0.05)
+    assert not ref.meta["contact_lost"]  # every step regular: all of them compiled
+    assert_same(ref, new)
+
+
+def test_contact_loss_and_impacts(lib, native, params):
+    """Steps halved at contact loss and recontact go back to Python and return: the same
+    events at the same times, the same rows, rows every 3 steps."""
+    ref, new = both(native, params, harmonic_roughness(2e-4, 300.0), 0.1,
+                    output_interval=6e-4)
+    assert ref.meta["contact_lost"] and len(ref.meta["contact_events"]) > 10
+    assert ref.contact_lost.any()
+    assert_same(ref, new)
+
+
+def test_wheel_flat(lib, native, params):
+    flat = Defect("flat", 2e-4, 0.05, 160 / 3.6, wheel_radius=params.wheel_radius)
+    ref, new = both(native, params, flat, 0.12)
+    assert_same(ref, new)
+
+
+def hard_values(rng, n):
+    """Values whose ``%.12g`` is easy to get wrong."""
+    k = rng.integers(0, 12, n)
+    return np.concatenate([
+        rng.standard_normal(n) * 10.0 ** rng.integers(-30, 30, n),
+        rng.standard_normal(n) * 10.0 ** rng.integers(-320, 300, n),  # beyond 1e±22, subnormal
+        np.round(rng.standard_normal(n) * 1e6 * 10.0 ** k) / 10.0 ** k,  # short decimals
+        (rng.integers(0, 10 ** 12, n) + 0.5) * 10.0 ** rng.integers(-15, 5, n),  # ties
+        np.nextafter(10.0 ** rng.integers(-10, 15, n), rng.choice([-np.inf, np.inf], n)),
+        10.0 ** rng.integers(-10, 15, n) * (1 - 5e-13 * rng.random(n)),  # just below a decade
+        rng.integers(-10 ** 13, 10 ** 13, n).astype(float),
+        [0.0, -0.0, np.inf, -np.inf, np.nan, -np.nan, 5e-324, 2.5, 0.5, 1e-5, 1e16, 1e-4]])
+
+
+def test_csv_as_python_formats_it(lib, tmp_path):
+    rng = np.random.default_rng(7)
+    data = hard_values(rng, 30000)
+    data = np.concatenate([data, np.zeros(-data.size % 8)]).reshape(-1, 8)
+    want = tmp_path / "want.csv"
+    np.savetxt(want, data, delimiter=",", header="a,b", comments="", fmt="%.12g")
+    got = tmp_path / "got.csv"
+    compiled.write_csv(got, data, "a,b", block=1000)
+    assert got.read_bytes() == want.read_bytes()
+
+
+def test_without_a_compiler_the_python_loop_runs(native, params, monkeypatch, tmp_path):
+    monkeypatch.setattr(compiled, "_LIB", {})
+    monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
+    lib, why = compiled.library(tmp_path)
+    assert lib is None and "no C compiler" in why
+    track = TrackFMU(native, "medium")
+    try:
+        r = simulate(track, params, harmonic_roughness(1e-6, 200.0), 0.01, 2e-4)
+    finally:
+        track.close()
+    assert r.meta["master"] == "python" and "no C compiler" in r.meta["master_note"]
+    data = np.column_stack([r.time, r.contact_force])
+    compiled.write_csv(tmp_path / "a.csv", data, "t,F")  # numpy.savetxt, the same bytes
+    np.savetxt(tmp_path / "b.csv", data, delimiter=",", header="t,F", comments="",
+               fmt="%.12g")
+    assert (tmp_path / "a.csv").read_bytes() == (tmp_path / "b.csv").read_bytes()
+
+
+def test_a_damaged_cached_library_is_rebuilt(lib, monkeypatch, tmp_path):
+    """A truncated cache entry (a build killed half way, a full disk) is rebuilt, not loaded.
+    (A new folder: the loader would hand back a library of the same path loaded before.)"""
+    monkeypatch.setattr(compiled, "_LIB", {})
+    cached = compiled._target(tmp_path)[0]
+    cached.write_bytes(b"\x7fELF truncated")
+    again, why = compiled.library(tmp_path)
+    assert again is not None, why
+    assert cached.stat().st_size > 1000 and cached.read_bytes()[:4] == b"\x7fELF"
+    assert compiled.format_csv(np.array([[0.1, 2.0]]), again) == b"0.1,2\n"
+
+
+def test_simulate_random_with_the_chosen_step(lib, capsys, tmp_path, params):
+    """``simulate --roughness random`` without ``--step``: the roughness is made again for
+    the chosen step, which once refused the command (--defect 'given'); the compiled master
+    runs it."""
+    out = tmp_path / "s.csv"
+    code, stdout, err = run(capsys, "simulate", "--pad", "medium", "--fmu", "native",
+                            "--roughness", "random", "--duration", "0.05", "--out", str(out),
+                            "--json")
+    assert code == 0, err
+    meta = json.loads(out.with_suffix(".json").read_text())
+    assert json.loads(stdout)["step_chosen"] and meta["master"] == "compiled"
+    assert meta["step"] == pytest.approx(2e-4, rel=1e-12)
+    assert os.path.getsize(out) > 0

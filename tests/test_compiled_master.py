@@ -26,8 +26,9 @@ TOL = 8 * np.finfo(float).eps  # relative to each column's largest magnitude; me
 @pytest.fixture(scope="module")
 def lib():
     got, why = compiled.library()
-    if got is None:
+    if got is None and ("no C compiler" in why or "only" in why):
         pytest.skip(f"no compiled master here: {why}")
+    assert got is not None, why  # a compiler that fails to build it is a defect
     return got
 
 
@@ -158,3 +159,76 @@ def test_simulate_random_with_the_chosen_step(lib, capsys, tmp_path, params):
     assert json.loads(stdout)["step_chosen"] and meta["master"] == "compiled"
     assert meta["step"] == pytest.approx(2e-4, rel=1e-12)
     assert os.path.getsize(out) > 0
+
+
+# --- several wheels: the compiled steps with every wheel on the rail -----------------------
+
+WTOL = 1e-13  # relative to each column's largest magnitude; measured 4e-14 (rail velocity)
+
+
+@pytest.fixture(scope="module")
+def bogie_native(tmp_path_factory, params):
+    from railtrack.fmu import build
+    if not hasattr(build, "build_fmus"):
+        pytest.skip("native FMUs not available in this build")
+    return build.build_fmus(tmp_path_factory.mktemp("bogie"), params.source, ("native",),
+                            [0.0, -2.5])["native"]
+
+
+def both_wheels(path, params, rough, duration, **kw):
+    from railtrack.timedomain.cosim_wheels import simulate_wheels
+    runs = {}
+    for master in ("python", "auto"):
+        track = TrackFMU(path, "medium")
+        try:
+            runs[master] = simulate_wheels(track, params, rough, duration, 2e-4, 160 / 3.6,
+                                           master=master, **kw)
+        finally:
+            track.close()
+    return runs["python"], runs["auto"]
+
+
+def assert_close(ref, new, tol):
+    for name, col in ref.columns().items():
+        got = new.columns()[name]
+        assert got.shape == col.shape, name
+        scale = float(np.max(np.abs(col))) or 1.0
+        assert np.max(np.abs(got.astype(float) - col)) <= tol * scale, name
+    assert ref.meta["master"] == "python" and new.meta["master"] == "compiled"
+    for key, value in ref.meta.items():
+        if key in ("max_contact_force", "min_contact_force"):
+            assert new.meta[key] == pytest.approx(value, rel=0, abs=tol * ref.meta["static_load"])
+        elif key not in ("master", "master_note"):
+            assert new.meta[key] == value, key
+
+
+def test_two_wheels_random_roughness(lib, bogie_native, params):
+    rough = random_roughness(named_spectrum("parameter-set", params), 160 / 3.6, 0.25, 20.0,
+                             1000.0, 5)
+    ref, new = both_wheels(bogie_native, params, rough, 0.25, ramp=0.05)
+    assert not ref.meta["contact_lost"]
+    assert_close(ref, new, WTOL)
+
+
+def test_two_wheels_near_loss_and_a_step_handed_back(lib, bogie_native, params):
+    """Near loss of contact (down to 2 % of the static load): the compiled steps agree. A step
+    the compiled loop does not take goes to Python: at 1.9e-4 m today's N-wheel solve fails
+    at the loss of contact (a known limit of the active set, docs/time-domain.md), and
+    both paths stop there with the same error."""
+    ref, new = both_wheels(bogie_native, params, harmonic_roughness(1.85e-4, 300.0), 0.05,
+                           output_interval=4e-4)
+    assert ref.meta["min_contact_force"] < 0.02 * params.load
+    assert_close(ref, new, WTOL)
+    from railtrack.errors import RailtrackError
+    from railtrack.timedomain.cosim_wheels import simulate_wheels
+    errors = []
+    for master in ("python", "auto"):
+        track = TrackFMU(bogie_native, "medium")
+        try:
+            with pytest.raises(RailtrackError) as exc:
+                simulate_wheels(track, params, harmonic_roughness(1.9e-4, 300.0), 0.05, 2e-4,
+                                160 / 3.6, master=master)
+        finally:
+            track.close()
+        errors.append(str(exc.value))
+    assert "did not converge" in errors[0] and errors[1] == errors[0]

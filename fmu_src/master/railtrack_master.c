@@ -41,8 +41,9 @@ typedef struct {
     rt_get_state get_state;
     rt_set_state set_state;
     void **state;
-    unsigned vr_in[4];
-    unsigned vr_out[2];
+    const unsigned *vr_in;  /* n_in: the ports' forces, then their rates 1..3 */
+    const unsigned *vr_out; /* n_out: the ports' rail displacements, then velocities */
+    size_t n_in, n_out;
 } rt_fmu;
 
 /* Per-step-size constants (schemes.py, _HermiteStep) and the run's constants. */
@@ -66,13 +67,13 @@ typedef struct {
 
 static int fmu_step(const rt_fmu *f, double t, double h, const double *u, double *out)
 {
-    int s = f->set_real(f->component, f->vr_in, 4, u);
+    int s = f->set_real(f->component, f->vr_in, f->n_in, u);
     if (s > 1)
         return s;
     s = f->do_step(f->component, t, h, 1);
     if (s > 1)
         return s;
-    s = f->get_real(f->component, f->vr_out, 2, out);
+    s = f->get_real(f->component, f->vr_out, f->n_out, out);
     return s > 1 ? s : 0;
 }
 
@@ -204,6 +205,206 @@ RT_EXPORT long rt_hermite_run(const rt_fmu *f, const rt_hermite *k, long k0, lon
     st[S_F] = F, st[S_G] = G, st[S_DU] = du, st[S_DV] = dv, st[S_DW] = dw, st[S_DWV] = dwv;
     st[S_SPREV] = s_prev, st[S_FMAX] = fmax, st[S_FMIN] = fmin;
     st[S_LOST] = lost_since ? 1.0 : 0.0;
+    return kk;
+}
+
+/* ---- several wheels (railtrack/timedomain/cosim_wheels.py, simulate_wheels) ------------ */
+
+#define RT_MAX_WHEELS 16
+
+/* Per-step-size maps of N wheels (cosim_wheels._Maps) and the run's constants; matrices
+ * row-major: L0, L1 (2N, 2N), T0, T1 (4, 2). */
+typedef struct {
+    long N;
+    double h, Q, C_c, delta0;
+    const double *w0, *L0, *L1, *T0, *T1, *Wu, *Wv;
+} rt_wheels;
+
+/* x = A^-1 b for the n x n matrix A (row-major, overwritten), Gaussian elimination with
+ * partial pivoting; 0 when A is singular. */
+static int solve_dense(double *A, double *b, long n)
+{
+    long i, j, c;
+    for (c = 0; c < n; c++) {
+        long piv = c;
+        for (i = c + 1; i < n; i++)
+            if (fabs(A[i * n + c]) > fabs(A[piv * n + c]))
+                piv = i;
+        if (A[piv * n + c] == 0.0)
+            return 0;
+        if (piv != c) {
+            double tmp;
+            for (j = 0; j < n; j++) {
+                tmp = A[c * n + j], A[c * n + j] = A[piv * n + j], A[piv * n + j] = tmp;
+            }
+            tmp = b[c], b[c] = b[piv], b[piv] = tmp;
+        }
+        for (i = c + 1; i < n; i++) {
+            const double m = A[i * n + c] / A[c * n + c];
+            if (m == 0.0)
+                continue;
+            for (j = c; j < n; j++)
+                A[i * n + j] -= m * A[c * n + j];
+            b[i] -= m * b[c];
+        }
+    }
+    for (i = n - 1; i >= 0; i--) {
+        double acc = b[i];
+        for (j = i + 1; j < n; j++)
+            acc -= A[i * n + j] * b[j];
+        b[i] = acc / A[i * n + i];
+    }
+    return 1;
+}
+
+/* z = pq + L f (2N) */
+static void affine(const double *L, const double *pq, const double *f, double *z, long n2)
+{
+    long i, j;
+    for (i = 0; i < n2; i++) {
+        double acc = 0.0;
+        for (j = 0; j < n2; j++)
+            acc += L[i * n2 + j] * f[j];
+        z[i] = pq[i] + acc;
+    }
+}
+
+/* Regular steps k0 <= k < k1 of N wheels: every wheel in contact at the start and at the
+ * end (Newton from the previous forces converged, every end compression > 0); returns the
+ * first k not taken (-1 after an FMI failure). st: F, G, du, dv, dw, dwv (N each), fmax,
+ * fmin; lost_since (N). Rows every `every` steps into cols[0..5] (F, u, w, v, wv, r;
+ * (rows, N) each) and lost (rows, N); r_nodes, dr_nodes (n + 1, N). */
+RT_EXPORT long rt_wheels_run(const rt_fmu *f, const rt_wheels *k, long k0, long k1,
+                             const double *r_nodes, const double *dr_nodes, long every,
+                             double *const *cols, int8_t *lost, double *st,
+                             int8_t *lost_since, rt_error *err)
+{
+    const long N = k->N, n2 = 2 * N;
+    const double h = k->h, Q = k->Q, C_c = k->C_c, delta0 = k->delta0;
+    double *F = st, *G = st + N, *du = st + 2 * N, *dv = st + 3 * N, *dw = st + 4 * N;
+    double *dwv = st + 5 * N, *fmax = st + 6 * N, *fmin = st + 6 * N + 1;
+    double u[4 * RT_MAX_WHEELS], out[2 * RT_MAX_WHEELS], f0[2 * RT_MAX_WHEELS];
+    double pq[2 * RT_MAX_WHEELS], y[2 * RT_MAX_WHEELS], f1[2 * RT_MAX_WHEELS];
+    double z[2 * RT_MAX_WHEELS], R[2 * RT_MAX_WHEELS], ds[RT_MAX_WHEELS];
+    double J[4 * RT_MAX_WHEELS * RT_MAX_WHEELS], a[4 * RT_MAX_WHEELS];
+    long kk, i, j, c, it;
+    if (N < 1 || N > RT_MAX_WHEELS)
+        return k0;
+    for (kk = k0; kk < k1; kk++) {
+        const double t = (double)kk * h;
+        int s, converged = 0, regular = 1;
+        for (j = 0; j < N; j++)
+            if (!(F[j] > 0.0))
+                regular = 0;
+        if (!regular)
+            break;
+        s = f->get_state(f->component, f->state);
+        if (s > 1) {
+            err->call = 2, err->status = s, err->t = t, err->force = Q;
+            return -1;
+        }
+        for (j = 0; j < N; j++)
+            u[j] = Q, u[N + j] = 0.0, u[2 * N + j] = 0.0, u[3 * N + j] = 0.0;
+        s = fmu_step(f, t, h, u, out);
+        if (s) {
+            err->call = 1, err->status = s, err->t = t, err->force = Q;
+            return -1;
+        }
+        s = f->set_state(f->component, *f->state);
+        if (s > 1) {
+            err->call = 3, err->status = s, err->t = t, err->force = Q;
+            return -1;
+        }
+        for (j = 0; j < N; j++) {
+            f0[j] = F[j] - Q, f0[N + j] = G[j];
+            z[j] = delta0 + du[j] + dv[j] * h - (out[j] - k->w0[j]) + r_nodes[(kk + 1) * N + j];
+            z[N + j] = dv[j] - out[N + j] + dr_nodes[(kk + 1) * N + j];
+        }
+        affine(k->L0, z, f0, pq, n2);
+        for (j = 0; j < N; j++)
+            y[j] = F[j], y[N + j] = G[j];
+        for (it = 0; it < 60 && !converged; it++) {
+            for (j = 0; j < N; j++)
+                f1[j] = y[j] - Q, f1[N + j] = y[N + j];
+            affine(k->L1, pq, f1, z, n2);
+            for (j = 0; j < N; j++) {
+                const double dd = z[N + j];
+                ds[j] = sqrt(z[j] > 0.0 ? z[j] : 0.0);
+                R[j] = y[j] - C_c * pow(ds[j], 3);
+                R[N + j] = y[N + j] - 1.5 * C_c * ds[j] * dd;
+            }
+            for (i = 0; i < n2; i++)
+                for (c = 0; c < n2; c++)
+                    J[i * n2 + c] = (i == c ? 1.0 : 0.0);
+            for (j = 0; j < N; j++) {
+                const double gd = 1.5 * C_c * ds[j];
+                const double gr = 0.75 * C_c * z[N + j] / (ds[j] > 1e-300 ? ds[j] : 1e-300);
+                for (c = 0; c < n2; c++) {
+                    J[j * n2 + c] -= gd * k->L1[j * n2 + c];
+                    J[(N + j) * n2 + c] -= gr * k->L1[j * n2 + c] + gd * k->L1[(N + j) * n2 + c];
+                }
+            }
+            if (!solve_dense(J, R, n2))
+                break;
+            converged = 1;
+            for (i = 0; i < n2; i++) {
+                y[i] -= R[i];
+            }
+            for (i = 0; i < n2; i++)
+                if (!(fabs(R[i]) <= 1e-11 * (Q + fabs(y[i]))))
+                    converged = 0;
+        }
+        if (!converged)
+            break; /* the general step decides (and reports) */
+        for (j = 0; j < N; j++)
+            f1[j] = y[j] - Q, f1[N + j] = y[N + j];
+        affine(k->L1, pq, f1, z, n2);
+        for (j = 0; j < N; j++)
+            if (!(z[j] > 0.0))
+                regular = 0;
+        if (!regular)
+            break; /* a wheel leaves the rail: the active set, in Python */
+        /* a regular step: its row (the state at its start), then the step */
+        if (kk % every == 0) {
+            const long row = (kk / every) * N;
+            for (j = 0; j < N; j++) {
+                cols[0][row + j] = F[j];
+                cols[1][row + j] = k->w0[j] + delta0 + du[j];
+                cols[2][row + j] = k->w0[j] + dw[j];
+                cols[3][row + j] = dv[j];
+                cols[4][row + j] = dwv[j];
+                cols[5][row + j] = r_nodes[kk * N + j];
+                lost[row + j] = lost_since[j];
+                lost_since[j] = 0;
+            }
+        }
+        for (i = 0; i < 4; i++)
+            for (j = 0; j < N; j++)
+                a[i * N + j] = (k->T0[2 * i] * f0[j] + k->T0[2 * i + 1] * f0[N + j])
+                               + (k->T1[2 * i] * f1[j] + k->T1[2 * i + 1] * f1[N + j]);
+        for (i = 0; i < 4 * N; i++)
+            u[i] = a[i] + (i < N ? Q : 0.0);
+        s = fmu_step(f, t, h, u, out);
+        if (s) {
+            err->call = 1, err->status = s, err->t = t, err->force = y[0];
+            return -1;
+        }
+        for (j = 0; j < N; j++) {
+            double wu = 0.0, wv = 0.0;
+            for (i = 0; i < 4; i++)
+                wu += k->Wu[i] * a[i * N + j], wv += k->Wv[i] * a[i * N + j];
+            du[j] = du[j] + dv[j] * h + wu;
+            dv[j] = dv[j] + wv;
+            dw[j] = out[j] - k->w0[j];
+            dwv[j] = out[N + j];
+            F[j] = y[j] > 0.0 ? y[j] : 0.0;
+            G[j] = y[N + j];
+            if (F[j] > *fmax)
+                *fmax = F[j];
+            if (F[j] < *fmin)
+                *fmin = F[j];
+        }
+    }
     return kk;
 }
 

@@ -17,7 +17,7 @@ import hashlib
 import os
 import shutil
 import sys
-from ctypes import POINTER, c_double, c_int, c_long, c_uint, c_void_p
+from ctypes import POINTER, c_double, c_int, c_long, c_size_t, c_void_p
 from pathlib import Path
 
 import numpy as np
@@ -39,7 +39,14 @@ _LIB = {}
 class _Fmu(ctypes.Structure):
     _fields_ = [("component", c_void_p), ("set_real", c_void_p), ("do_step", c_void_p),
                 ("get_real", c_void_p), ("get_state", c_void_p), ("set_state", c_void_p),
-                ("state", c_void_p), ("vr_in", c_uint * 4), ("vr_out", c_uint * 2)]
+                ("state", c_void_p), ("vr_in", c_void_p), ("vr_out", c_void_p),
+                ("n_in", c_size_t), ("n_out", c_size_t)]
+
+
+class _Wheels(ctypes.Structure):
+    _fields_ = [("N", c_long), ("h", c_double), ("Q", c_double), ("C_c", c_double),
+                ("delta0", c_double)] + [(n, c_void_p) for n in ("w0", "L0", "L1", "T0",
+                                                                   "T1", "Wu", "Wv")]
 
 
 _CONSTS = ("h", "Q", "C_c", "delta0", "w0", "a", "b", "c", "e", "E", "Bc", "c4", "c3",
@@ -96,13 +103,14 @@ def _load(target, cc):
     if target.is_file():
         try:
             lib = ctypes.CDLL(str(target))
-            lib.rt_hermite_run, lib.rt_format_csv
+            lib.rt_hermite_run, lib.rt_wheels_run, lib.rt_format_csv
             return lib
         except (OSError, AttributeError):
             pass  # rebuilt below; a new file, so the mapping of the bad one is not reused
     _build(target, cc)
     lib = ctypes.CDLL(str(target))
-    if not all(hasattr(lib, f) for f in ("rt_hermite_run", "rt_format_csv")):
+    if not all(hasattr(lib, f) for f in ("rt_hermite_run", "rt_wheels_run",
+                                         "rt_format_csv")):
         # the loader kept the foreign library of that path: a fresh path for this process
         raise RailtrackError(f"{target} was replaced while loaded")
     return lib
@@ -124,8 +132,50 @@ def _declare(lib):
                                    c_void_p, c_long, c_void_p, c_void_p, c_void_p,
                                    POINTER(_Error)]
     lib.rt_hermite_run.restype = c_long
+    lib.rt_wheels_run.argtypes = [POINTER(_Fmu), POINTER(_Wheels), c_long, c_long, c_void_p,
+                                  c_void_p, c_long, c_void_p, c_void_p, c_void_p, c_void_p,
+                                  POINTER(_Error)]
+    lib.rt_wheels_run.restype = c_long
     lib.rt_format_csv.argtypes = [c_void_p, c_long, c_long, c_void_p, c_long]
     lib.rt_format_csv.restype = c_long
+
+
+def _fmu_of(track):
+    """``(fast, None)``: the track's :class:`~railtrack.fmu.fmicall.FastFMI2` when the
+    compiled loop can step it, else ``(None, why not)``."""
+    fast = getattr(track, "_fast", None)
+    if fast is None or getattr(track, "_n_in", 0) != 4 * getattr(track, "n_ports", 1):
+        return None, "the compiled master steps FMUs with the cubic force inputs only"
+    if fast.fresh_state:
+        return None, "a PythonFMU track: the Python loop (its FMI calls dominate)"
+    return fast, None
+
+
+def _fmu_struct(fast):
+    """The FMU's instance, FMI functions (from the library fmpy loaded), state slot and
+    value references, for the C loops."""
+    dll = fast.slave.dll
+
+    def addr(name):
+        return ctypes.cast(dll[name], c_void_p).value
+
+    return _Fmu(fast._c.value, addr("fmi2SetReal"), addr("fmi2DoStep"), addr("fmi2GetReal"),
+                addr("fmi2GetFMUstate"), addr("fmi2SetFMUstate"), ctypes.addressof(fast._state),
+                ctypes.addressof(fast._vr_in), ctypes.addressof(fast._vr_out), fast.n_in,
+                fast.n_out)
+
+
+def _usable(track, ports):
+    """``(lib, fast, None)`` when the compiled loop can step ``track``, else ``(None, None,
+    why not)``."""
+    if (getattr(track, "n_ports", 1) == 1) != (ports == 1):
+        return None, None, ("a multi-port FMU: railtrack.timedomain.cosim_wheels" if ports == 1
+                            else "a one-wheel FMU")
+    fast, why = _fmu_of(track)
+    if fast is None:
+        return None, None, why
+    lib, why = library()
+    return lib, fast, why
 
 
 def hermite_master(track):
@@ -134,26 +184,10 @@ def hermite_master(track):
     why not (then the Python loop runs). Compiled for a one-wheel native FMU with the
     cubic inputs (:class:`railtrack.timedomain.tracks.TrackFMU`); a PythonFMU, the
     in-process model and multi-port FMUs keep the Python loop."""
-    fast = getattr(track, "_fast", None)
-    if fast is None or getattr(track, "n_ports", 1) != 1 or getattr(track, "_n_in", 0) != 4:
-        return None, "the compiled master steps one-wheel FMUs with the cubic inputs only"
-    if fast.fresh_state:
-        return None, "a PythonFMU track: the Python loop (its FMI calls dominate)"
-    lib, why = library()
+    lib, fast, why = _usable(track, 1)
     if lib is None:
         return None, why
-    return _factory(lib, track, fast), None
-
-
-def _factory(lib, track, fast):
-    dll = fast.slave.dll
-
-    def addr(name):
-        return ctypes.cast(dll[name], c_void_p).value
-
-    fmu = _Fmu(fast._c.value, addr("fmi2SetReal"), addr("fmi2DoStep"), addr("fmi2GetReal"),
-               addr("fmi2GetFMUstate"), addr("fmi2SetFMUstate"), ctypes.addressof(fast._state),
-               (c_uint * 4)(*fast._vr_in), (c_uint * 2)(*fast._vr_out))
+    fmu = _fmu_struct(fast)
 
     def make(k, h, Q, C_c, delta0, w0, derived, r_arr, dr_arr, rec):
         E, Bc, c4, c3 = derived
@@ -176,13 +210,54 @@ def _factory(lib, track, fast):
             got = lib.rt_hermite_run(fmu, const, k0, k1, r_arr.ctypes.data,
                                      dr_arr.ctypes.data, rec.every, cols,
                                      rec.lost.ctypes.data, st, err)
-            assert keep
+            if not keep:  # keeps them alive as long as the closure
+                raise AssertionError
             if got < 0:
                 raise _error(track, err)
             rec.fmax, rec.fmin, rec.lost_since = st[7], st[8], bool(st[9])
             return got, tuple(st[:7])
         return run
-    return make
+    return make, None
+
+
+def wheels_master(track):
+    """``(factory, note)`` as :func:`hermite_master` for N wheels on a multi-port native FMU
+    (:func:`railtrack.timedomain.cosim_wheels.simulate_wheels`): the steps in which every
+    wheel stays on the rail are compiled; the others (contact loss, the active set) run in
+    Python."""
+    lib, fast, why = _usable(track, 2)
+    if lib is None:
+        return None, why
+    fmu = _fmu_struct(fast)
+
+    def make(mp, h, Q, C_c, delta0, w0, r_nodes, dr_nodes, every, cols, lost):
+        N = w0.size
+        arrays = [np.ascontiguousarray(x, dtype=float) for x in (
+            w0, mp.L0, mp.L1, mp.T0, mp.T1, mp.Wu, mp.Wv, r_nodes, dr_nodes)]
+        const = _Wheels(N, h, Q, C_c, delta0, *(x.ctypes.data for x in arrays[:7]))
+        r_arr, dr_arr = arrays[7:]
+        if not all(c.flags.c_contiguous and c.dtype == float for c in cols) or \
+                not lost.flags.c_contiguous or lost.dtype != np.int8:
+            raise RailtrackError("wheels_master: the row arrays must be C-contiguous")
+        ptrs = (c_void_p * 6)(*(c.ctypes.data for c in cols))
+        st = np.empty(6 * N + 2)
+        err = _Error()
+
+        def run(k0, k1, state, extremes, lost_since):
+            st[:6 * N] = np.concatenate(state)
+            st[6 * N:] = extremes
+            flags = lost_since.astype(np.int8)
+            got = lib.rt_wheels_run(fmu, const, k0, k1, r_arr.ctypes.data, dr_arr.ctypes.data,
+                                    every, ptrs, lost.ctypes.data, st.ctypes.data,
+                                    flags.ctypes.data, err)
+            if not (arrays and const):  # keeps them alive as long as the closure
+                raise AssertionError
+            if got < 0:
+                raise _error(track, err)
+            lost_since[:] = flags.astype(bool)
+            return got, [st[i * N:(i + 1) * N].copy() for i in range(6)], tuple(st[6 * N:])
+        return run
+    return make, None
 
 
 def _error(track, err):

@@ -66,6 +66,18 @@ def wheel_roughness(rough_at, positions, speed):
     return at
 
 
+def _delayed_roughness(roughness, ramp, positions, speed):
+    """:func:`wheel_roughness` of the ramped ``roughness``, each wheel's delay folded into
+    the roughness itself (:func:`railtrack.timedomain.excitation._ramped`): random roughness
+    stays one inverse FFT per wheel."""
+    ats = [_ramped(roughness, ramp, x / speed) for x in np.asarray(positions, dtype=float)]
+
+    def at(t):
+        rs, drs = zip(*(a(t) for a in ats))
+        return np.column_stack(rs), np.column_stack(drs)
+    return at
+
+
 def _fit_model(params, positions):
     doc = load_bogie_fit(params, positions)
     return MatrixStateSpace(np.array(doc["A"]), np.array(doc["B"]), np.array(doc["C"]))
@@ -186,10 +198,15 @@ def _solve_end(mp, pq, Q, C_c, guess, active):
 
 
 def simulate_wheels(track, params, roughness, duration, step, speed, progress=None, ramp=0.0,
-                    output_interval=None, tolerance=0.01, guard=True):
+                    output_interval=None, tolerance=0.01, guard=True, master="auto"):
     """Couple N wheels to the N-port ``track`` (:class:`railtrack.timedomain.cosim.TrackFMU` of a
     multi-port FMU); arguments as :func:`railtrack.timedomain.cosim.simulate`, ``speed`` m/s (the
-    roughness delays between the wheels). Returns a :class:`MultiRun`."""
+    roughness delays between the wheels). Returns a :class:`MultiRun`.
+
+    ``master="auto"``: the steps in which every wheel stays on the rail in compiled code
+    (:func:`railtrack.timedomain.compiled.wheels_master`) where it can be built and the
+    track is a native FMU; ``"python"``: all in Python (the reference). ``meta["master"]``
+    says which ran."""
     duration = positive("--duration", duration, "s")
     require(getattr(track, "n_ports", 1) >= 2, "several wheels need a multi-port track FMU "
             "('railtrack build-fmu --wheels N --spacing S')")
@@ -201,11 +218,12 @@ def simulate_wheels(track, params, roughness, duration, step, speed, progress=No
         h, info = check_step_wheels(params, positions, roughness, step, speed, tolerance)
     else:
         h, info = positive("--step", step, "s"), {}
+    require(master in ("auto", "python"), f"master must be auto or python, got {master!r}")
     n, every = run_grid(track, params, duration, h, output_interval)
     M, Q, C_c = params.wheel_mass, params.load, params.contact_constant
     delta0 = (Q / C_c) ** (2 / 3)
     w0 = track.w0_ports
-    rough = wheel_roughness(_ramped(roughness, ramp), positions, speed)
+    rough = _delayed_roughness(roughness, ramp, positions, speed)
     rows = n // every + 1
     cols = {k: np.empty((rows, N)) for k in ("F", "u", "w", "v", "wv", "r")}
     lost = np.zeros((rows, N), dtype=np.int8)
@@ -222,7 +240,24 @@ def simulate_wheels(track, params, roughness, duration, step, speed, progress=No
     Qrow = np.full(N, Q)
     Ufree = np.zeros((4, N))
     Ufree[0] = Q
-    for k in range(n + 1):
+    fast, note = None, "master='python'"
+    if master == "auto":
+        from .compiled import wheels_master
+        factory, note = wheels_master(track)
+        if factory is not None:
+            fast = factory(mp, h, Q, C_c, delta0, w0, r_nodes, dr_nodes, every,
+                           [cols[c] for c in ("F", "u", "w", "v", "wv", "r")], lost)
+    k = 0
+    while True:
+        if fast is not None and k < n:  # steps with every wheel on the rail, compiled
+            stop = min(n, (k // report + 1) * report)
+            k, (F, G, du, dv, dw, dwv), (fmax, fmin) = fast(
+                k, stop, (F, G, du, dv, dw, dwv), (fmax, fmin), lost_since)
+            if k == stop:
+                if progress is not None and k % report == 0:
+                    progress(k)
+                if k < n:
+                    continue
         if k % every == 0:
             j = k // every
             for key, val in (("F", F), ("u", w0 + delta0 + du), ("w", w0 + dw), ("v", dv),
@@ -265,6 +300,7 @@ def simulate_wheels(track, params, roughness, duration, step, speed, progress=No
         fmax, fmin = max(fmax, F.max()), min(fmin, F.min())
         if progress is not None and (k + 1) % report == 0:
             progress(k + 1)
+        k += 1
     wall = time.perf_counter() - t_start
     meta = {"steps": n, "step": h, "duration": round(n * h, 12), "scheme": "hermite",
             "ramp": ramp, "output_interval": every * h, "wheel_mass": M, "static_load": Q,
@@ -272,6 +308,8 @@ def simulate_wheels(track, params, roughness, duration, step, speed, progress=No
             "positions": positions.tolist(), "static_rail_deflection": w0.tolist(),
             "max_contact_force": fmax, "min_contact_force": fmin, "contact_lost": any_lost,
             "contact_events": events, "contact_force_at": "step end",
+            "master": "python" if fast is None else "compiled",
+            **({"master_note": note} if fast is None and note else {}),
             **{k: v for k, v in info.items()}}
     return MultiRun(cols["F"][:, 0] * 0 + np.arange(rows) * every * h, cols["F"], cols["u"],
                     cols["w"], cols["v"], cols["wv"], cols["r"], lost, wall, meta)

@@ -65,6 +65,12 @@ class Harmonics:
     def rms(self):
         return float(np.sqrt(np.sum(self.amplitude ** 2) / 2))
 
+    def delayed(self, delay):
+        """``t -> r(t + delay)`` as :class:`Harmonics` (phases advanced by ``2π f delay``;
+        ``delay`` in s), so that it is sampled by one inverse FFT on the step grid too."""
+        return Harmonics(self.f, self.amplitude, self.phase + 2 * np.pi * self.f * delay,
+                         self.period)
+
 
 def harmonic_roughness(amplitude, frequency):
     """One harmonic of peak ``amplitude`` (m) at ``frequency`` (Hz), ``r = a sin(2π f t)``."""
@@ -205,17 +211,23 @@ def _rate_of(roughness):
     return rate
 
 
-def _ramped(roughness, ramp):
-    """``t -> (r, r')`` with the raised-cosine fade-in over ``ramp`` s."""
+def _ramped(roughness, ramp, delay=0.0):
+    """``t -> (r, r')`` of the roughness at ``t + delay`` (s) with the raised-cosine fade-in
+    over ``ramp`` s (of ``t + delay``). A delayed :class:`Harmonics` is sampled as its
+    :meth:`~Harmonics.delayed` copy (one inverse FFT instead of a sum per harmonic)."""
+    offset = delay
+    if delay and isinstance(roughness, Harmonics):
+        roughness, offset = roughness.delayed(delay), 0.0
     rate = _rate_of(roughness)
 
     def at(t):
         t = np.atleast_1d(np.asarray(t, dtype=float))
-        r, dr = roughness.sample(t), rate(t)
+        r, dr = roughness.sample(t + offset), rate(t + offset)
         if ramp > 0:
-            inside = t < ramp
-            w = np.where(inside, 0.5 * (1 - np.cos(np.pi * t / ramp)), 1.0)
-            dw = np.where(inside, 0.5 * np.pi / ramp * np.sin(np.pi * t / ramp), 0.0)
+            tr = t + delay
+            inside = tr < ramp
+            w = np.where(inside, 0.5 * (1 - np.cos(np.pi * tr / ramp)), 1.0)
+            dw = np.where(inside, 0.5 * np.pi / ramp * np.sin(np.pi * tr / ramp), 0.0)
             r, dr = r * w, dr * w + r * dw
         return r, dr
     return at

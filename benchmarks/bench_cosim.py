@@ -6,10 +6,23 @@ in-process model (numpy), and the midpoint scheme at its own 1 % step. ``RailTra
 with each export layer (PythonFMU's library and railtrack's own, ``railtrack.fmu.pyexport``);
 the last lines give each one's hermite step against the native FMU's in the same run.
 
-    python benchmarks/bench_cosim.py
+Then (issue 25) the one-wheel ``simulate`` command (native FMU, random roughness at 160 km/h,
+10 s, the chosen step 2e-4 s) broken down: the loop (FMI calls and master), the roughness
+synthesis, the output, and the whole command beyond start-up, each with the compiled master
+(:mod:`railtrack.timedomain.compiled`) and with the Python loop measured in the same run as
+the baseline; then the real-time factor of one, two and four wheels (2.5 m apart).
+
+    python benchmarks/bench_cosim.py [--issue25-only]
 """
+import contextlib
+import io
+import os
+import sys
 import tempfile
+import time
 from pathlib import Path
+
+import numpy as np
 
 from railtrack.timedomain import stepmap
 from railtrack.timedomain.cosim import InProcessTrack, TrackFMU, ensure_fmu, simulate
@@ -97,5 +110,119 @@ def main():
                       f"{rows[f'{kind} FMU, hermite'][1] / native:.2f}")
 
 
+
+
+# --- issue 25: the simulate command at 20x real time, one wheel and a bogie --------------------
+
+def _best(fn, repeat=3):
+    """Best wall time (s) of ``fn()`` over ``repeat`` calls (the machine is shared)."""
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def _command(argv, master):
+    """Wall time (s) of ``railtrack`` ``argv`` in this process, beyond start-up: the modules
+    imported and the FMU and the master built by a first run; the step maps a new process
+    would compute (:data:`railtrack.timedomain.stepmap._MAPS`) forgotten before each run."""
+    from railtrack.cli import main
+    from railtrack.timedomain.compiled import MASTER_ENV
+    old = os.environ.get(MASTER_ENV)
+    os.environ[MASTER_ENV] = master
+    try:
+        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+            main(argv)
+
+            def once():
+                stepmap._MAPS.clear()
+                main(argv)
+            return _best(once)
+    finally:
+        if old is None:
+            os.environ.pop(MASTER_ENV)
+        else:
+            os.environ[MASTER_ENV] = old
+
+
+def issue25(duration=10.0, kmh=160.0):
+    """One wheel (native FMU, random roughness at ``kmh``, ``duration`` s, the chosen step):
+    where the time goes, compiled master against the Python loop; then 1, 2, 4 wheels."""
+    from railtrack.frequency.roughness import named_spectrum
+    from railtrack.timedomain.compiled import write_csv
+    from railtrack.timedomain.cosim import open_track_fmu, resolve_fmu
+    from railtrack.timedomain.cosim_wheels import resolve_bogie_fmu, simulate_wheels
+    from railtrack.timedomain.excitation import _ramped, random_roughness
+    p = load_parameters()
+    speed = kmh / 3.6
+    with tempfile.TemporaryDirectory() as tmp:
+        out = str(Path(tmp) / "s.csv")
+        argv = ["simulate", "--pad", "medium", "--fmu", "native", "--roughness", "random",
+                "--speed", f"{kmh:g}", "--duration", f"{duration:g}", "--out", out, "--json"]
+        whole = {m: _command(argv, m) for m in ("auto", "python")}
+        h = 2e-4
+        n = int(round(duration / h))
+        rough = random_roughness(named_spectrum("parameter-set", p), speed, n * h, 20.0,
+                                 1000.0, 0)
+        nodes = np.arange(n + 1) * h
+        t_rough = _best(lambda: _ramped(rough, 0.05)(nodes))
+        loops = {}
+        for m in ("auto", "python"):
+            def run():
+                track = open_track_fmu(p, lambda: resolve_fmu(p, "native"), "medium")
+                try:
+                    loops[m] = simulate(track, p, rough, duration, h, master=m, ramp=0.05)
+                finally:
+                    track.close()
+            _best(run)
+        data = np.column_stack(list(loops["auto"].columns().values()))
+        t_csv = _best(lambda: write_csv(out, data, "h"))
+        t_savetxt = _best(lambda: np.savetxt(out, data, delimiter=",", header="h",
+                                             comments="", fmt="%.12g"), 1)
+    loop_c = loops["auto"].wall_time - t_rough  # wall_time holds the roughness synthesis
+    loop_py = loops["python"].wall_time - t_rough
+    print(f"\none wheel, native FMU, random roughness at {kmh:g} km/h, {duration:g} s, "
+          f"step {h:g} s ({n} steps), best of 3:")
+    print("| part | compiled master (s) | Python loop, baseline (s) | ratio |")
+    print("|---|---|---|---|")
+    print(f"| loop: FMI calls and master | {loop_c:.3f} ({loop_c / n * 1e6:.2f} us/step) | "
+          f"{loop_py:.3f} ({loop_py / n * 1e6:.2f} us/step) | {loop_py / loop_c:.1f} |")
+    print(f"| roughness synthesis (inverse FFT, r and r') | {t_rough:.3f} | {t_rough:.3f} | 1 |")
+    print(f"| output: CSV of {data.shape[0]} rows | {t_csv:.3f} | {t_savetxt:.3f} (numpy.savetxt)"
+          f" | {t_savetxt / t_csv:.1f} |")
+    print(f"| whole simulate command beyond start-up | {whole['auto']:.3f} "
+          f"({duration / whole['auto']:.1f}x real time) | {whole['python']:.3f} "
+          f"({duration / whole['python']:.1f}x) | {whole['python'] / whole['auto']:.1f} |")
+    print("\nreal-time factor of the coupled run (loop incl. roughness), several wheels:")
+    print("| wheels | compiled | Python loop (baseline) | ratio |")
+    print("|---|---|---|---|")
+    print(f"| 1 | {duration / loops['auto'].wall_time:.1f} | "
+          f"{duration / loops['python'].wall_time:.1f} | "
+          f"{loops['python'].wall_time / loops['auto'].wall_time:.1f} |")
+    for N in (2, 4):
+        x = [0.0 - 2.5 * j for j in range(N)]
+        try:
+            path = resolve_bogie_fmu(p, x, "native")
+        except Exception as exc:  # no fit for the layout in this build
+            print(f"| {N} | n/a ({exc}) | | |")
+            continue
+        walls = {}
+        for m, dur in (("auto", duration), ("python", min(duration, 1.0))):
+            def run():
+                track = TrackFMU(path, "medium")
+                try:
+                    walls[m] = simulate_wheels(track, p, rough, dur, h, speed, ramp=0.05,
+                                               master=m).wall_time / dur
+                finally:
+                    track.close()
+            _best(run, 3 if m == "auto" else 1)
+        print(f"| {N} | {1 / walls['auto']:.1f} | {1 / walls['python']:.2f} (1 s run) | "
+              f"{walls['python'] / walls['auto']:.0f} |")
+
+
 if __name__ == "__main__":
-    main()
+    if "--issue25-only" not in sys.argv:
+        main()
+    issue25()

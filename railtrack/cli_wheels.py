@@ -81,13 +81,33 @@ def _served_pad(args, p, x):
     """The multi-port FMUs embed the stored MIMO fit of the layout, made for one pad: any
     other ``--pad`` is refused up front, naming the pad served (it failed later with a bare
     'fmi2ExitInitializationMode failed (fatal)')."""
-    from .statespace.fits import bogie_fit_path, load_bogie_fit
-    served = load_bogie_fit(p, x)["pad"]
+    from .statespace.fits import BOGIE_PAD, bogie_fit_path, load_bogie_fit
+    committed = bogie_fit_path(p, x).exists()
+    served = load_bogie_fit(p, x)["pad"] if committed else BOGIE_PAD  # made for it on demand
     if args.pad != served:
         raise ParameterError(
             f"--pad {args.pad}: the multi-port FMU for wheels at {x.tolist()} m serves pad "
-            f"{served} only (its stored fit {bogie_fit_path(p, x).name} is of that pad); use "
-            f"--pad {served}")
+            f"{served} only (its {'stored' if committed else 'on-demand'} fit "
+            f"{bogie_fit_path(p, x).name} is of that pad); use --pad {served}")
+    if not committed:
+        fit_on_demand(args, p, x)
+
+
+def fit_on_demand(args, p, x):
+    """The fit of a layout without a committed one, made (with a progress bar on a
+    terminal) and cached when the cache holds no usable one
+    (:func:`railtrack.statespace.fitcache.cached_bogie_fit`)."""
+    from .cli import _progress_bar, log
+    from .statespace.fitcache import cached_bogie_fit
+    from .statespace.fits import bogie_fit_path
+    if bogie_fit_path(p, x).exists():
+        return None
+    update, close = _progress_bar(args, 39, f"fitting {x.size} wheels (once per layout)")
+    try:
+        return cached_bogie_fit(p, x, None if update is None else lambda k: update(k - 2),
+                                log)
+    finally:
+        close()
 
 
 def _wheels_doc(args, x):
@@ -250,6 +270,8 @@ def build_fmu(args, x):
     from .fmu.build import build_fmus, default_out
     positions = x if x.size > 1 else None
     check_fmu_outputs(args.out if args.out is not None else default_out(positions))
+    if positions is not None:
+        fit_on_demand(args, _params(args), x)
     built = build_fmus(args.out, args.params, positions=positions)
     emit(args, {k: str(v) for k, v in built.items()}, "\n".join(map(str, built.values())))
 

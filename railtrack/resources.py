@@ -21,7 +21,7 @@ from pathlib import Path
 from .errors import ParameterError
 
 __all__ = ["PACKAGE_DIR", "SOURCE_TREE", "DATA_ROOT", "MODELS_DIR", "FMU_SRC", "DEFAULT_PARAMS",
-           "FMU_BUILD_DIR", "check_writable", "scratch_dir"]
+           "FMU_BUILD_DIR", "FIT_CACHE_DIR", "check_writable", "scratch_dir"]
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 """The ``railtrack/`` package folder."""
@@ -43,14 +43,18 @@ FMU_SRC = DATA_ROOT / "fmu_src"
 """Sources packed into the FMUs (they import nothing of railtrack)."""
 
 
-def _cache_dir():
+def _cache_dir(name="fmu_build"):
     base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "railtrack" / "fmu_build"
+    return Path(base) / "railtrack" / name
 
 
 FMU_BUILD_DIR = _REPO / "fmu_build" if SOURCE_TREE else _cache_dir()
 """Default folder of FMUs built on demand: ``fmu_build/`` in a source tree, else
 ``$XDG_CACHE_HOME/railtrack/fmu_build`` (``~/.cache/railtrack/fmu_build``)."""
+
+FIT_CACHE_DIR = FMU_BUILD_DIR / "fits" if SOURCE_TREE else _cache_dir("fits")
+"""Fits of wheel layouts made on demand (:mod:`railtrack.statespace.fitcache`):
+``fmu_build/fits/`` in a source tree, else ``$XDG_CACHE_HOME/railtrack/fits``."""
 
 
 def scratch_dir(prefix, dir=None, keep=False):

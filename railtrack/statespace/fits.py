@@ -194,9 +194,14 @@ def stored_bogie_layouts(params):
 
 
 def load_bogie_fit(params, positions):
-    """Stored MIMO fit of wheels at ``positions``; :class:`StaleFitError` if missing or
+    """MIMO fit of wheels at ``positions``: the committed one; without one, the fit made on
+    demand and cached (:func:`railtrack.statespace.fitcache.cached_bogie_fit`).
+    :class:`StaleFitError` if the committed one is
     made from other track values (the rules of :func:`load_fit`)."""
     path = bogie_fit_path(params, positions)
+    if not path.exists():
+        from .fitcache import cached_bogie_fit
+        return cached_bogie_fit(params, positions)
     cmd = ("'railtrack fit --write --positions "
            f"{','.join(f'{float(x):g}' for x in positions)}'")
     return _read_fit(params, path, cmd, f" for wheels at {[float(x) for x in positions]} m")

@@ -170,7 +170,8 @@ def _sigma_fast(basis, He, w):
     return x
 
 
-def vector_fit_matrix(s, H, n_pairs, weights=None, n_iter=30, n_real=0, symmetric=True):
+def vector_fit_matrix(s, H, n_pairs, weights=None, n_iter=30, n_real=0, symmetric=True,
+                      fast=False):
     """Fit ``H(s) ≈ Σ R_k/(s - p_k)`` with poles common to every entry (stable, real system).
 
     Parameters
@@ -187,12 +188,15 @@ def vector_fit_matrix(s, H, n_pairs, weights=None, n_iter=30, n_real=0, symmetri
     symmetric : bool
         Fit the upper triangle and mirror it (reciprocal systems); the residue matrices
         are then symmetric.
+    fast : bool
+        The pole relocation per entry by QR (:func:`vector_fit_common`'s ``fast``): the
+        same least-squares solution at a cost linear in the number of entries.
     """
     H = np.asarray(H, dtype=complex)
     n, N, _ = H.shape
     rows, cols = np.triu_indices(N) if symmetric else np.indices((N, N)).reshape(2, -1)
     He = H[:, rows, cols]  # (n, ne)
-    real, cplx, x = vector_fit_common(s, He, n_pairs, weights, n_iter, n_real)
+    real, cplx, x = vector_fit_common(s, He, n_pairs, weights, n_iter, n_real, fast=fast)
     coef = np.zeros((x.shape[0], N, N))
     coef[:, rows, cols] = x
     if symmetric:
@@ -277,13 +281,17 @@ class MatrixFit:
 
 
 def fit_receptance_matrix(receptance_fn, band=(1.0, 5000.0), target_core=0.005,
-                          target_band=0.02, max_pairs=40, core_weight=4.0, n_samples=500):
+                          target_band=0.02, max_pairs=40, core_weight=4.0, n_samples=500,
+                          fast=False, progress=None):
     """Fit ``receptance_fn(f) -> α`` (m/N, shape (n, N, N)) with the fewest common poles
     meeting the targets (errors relative to the largest entry per frequency, measured on
     a grid twice as dense as the fitting grid; static matrix within 0.5 %), as
     :func:`railtrack.statespace.siso.fit_receptance` does for one wheel. Stable by
     construction; passivity is checked exactly and, where it fails, enforced
     (:func:`enforce_matrix_passivity`, on the fitting samples and weights).
+
+    ``fast``: :func:`vector_fit_matrix`'s; ``progress(n_pairs)`` is called before each
+    number of pole pairs is tried (3 … ``max_pairs``).
     """
     f_fit = np.geomspace(band[0], band[1], n_samples)
     f_eval = np.geomspace(band[0], band[1], 2 * n_samples + 1)
@@ -297,7 +305,9 @@ def fit_receptance_matrix(receptance_fn, band=(1.0, 5000.0), target_core=0.005,
     scale = np.abs(a_eval).max(axis=(1, 2))
     best = None
     for n_pairs in range(3, max_pairs + 1):
-        model = vector_fit_matrix(2j * np.pi * f_all, a_all, n_pairs, w)
+        if progress is not None:
+            progress(n_pairs)
+        model = vector_fit_matrix(2j * np.pi * f_all, a_all, n_pairs, w, fast=fast)
         if np.any(model.poles.real >= 0):
             continue
         rel = np.abs(model.freqresp(f_eval) - a_eval).max(axis=(1, 2)) / scale

@@ -143,7 +143,7 @@ def test_a_damaged_cached_library_is_rebuilt(lib, monkeypatch, tmp_path):
     again, why = compiled.library(tmp_path)
     assert again is not None, why
     assert cached.stat().st_size > 1000 and cached.read_bytes()[:4] == b"\x7fELF"
-    assert compiled.format_csv(np.array([[0.1, 2.0]]), again) == b"0.1,2\n"
+    assert bytes(compiled.format_csv(np.array([[0.1, 2.0]]), again)) == b"0.1,2\n"
 
 
 def test_simulate_random_with_the_chosen_step(lib, capsys, tmp_path, params):

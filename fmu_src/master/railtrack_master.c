@@ -412,7 +412,8 @@ RT_EXPORT long rt_wheels_run(const rt_fmu *f, const rt_wheels *k, long k0, long 
  * returns the length. Twelve digits from one correctly rounded scaling by an exact power
  * of ten (rounding is monotonic, so only a scaled fraction of exactly one half is
  * ambiguous: it and those within two ulps of it go to snprintf, which rounds the exact
- * binary value half to even, as Python does), and so does anything beyond 1e+-22. */
+ * binary value half to even, as Python does), and so does anything beyond 1e+-22 (where
+ * the power of ten is not exact). */
 static int format_g12(double v, char *out)
 {
     static const double p10[23] = {1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10,
@@ -428,7 +429,8 @@ static int format_g12(double v, char *out)
     if (v == 0.0 || isinf(v))
         return snprintf(out, 32, "%.12g", v);
     a = fabs(v);
-    e = (int)floor(log10(a));
+    frexp(a, &e); /* a in [2^(e-1), 2^e): the decimal exponent within one, corrected below */
+    e = (int)floor((e - 1) * 0.30102999566398120);
     for (tries = 0; tries < 3; tries++) {
         p = 11 - e;
         if (p > 22 || p < -22)
@@ -443,7 +445,7 @@ static int format_g12(double v, char *out)
             continue;
         }
         fl = floor(scaled);
-        if (fabs(scaled - fl - 0.5) <= 2 * (nextafter(scaled, INFINITY) - scaled))
+        if (fabs(scaled - fl - 0.5) <= 0x1p-12) /* two ulps of any scaled < 2^40 */
             return snprintf(out, 32, "%.12g", v);
         n = scaled - fl > 0.5 ? fl + 1.0 : fl;
         if (n >= 1e12) { /* rounded up to the next decade: 1.00000000000e(e+1) */
@@ -472,7 +474,15 @@ static int format_g12(double v, char *out)
             for (i = 1; i <= last; i++)
                 out[len++] = digits[i];
         }
-        len += snprintf(out + len, 8, "e%c%02d", e < 0 ? '-' : '+', e < 0 ? -e : e);
+        {
+            const int x = e < 0 ? -e : e;
+            out[len++] = 'e';
+            out[len++] = e < 0 ? '-' : '+';
+            if (x >= 100)
+                out[len++] = (char)('0' + x / 100);
+            out[len++] = (char)('0' + x / 10 % 10);
+            out[len++] = (char)('0' + x % 10);
+        }
         return len;
     }
     if (e < 0) {

@@ -271,20 +271,20 @@ def _error(track, err):
 
 def format_csv(data, lib=None):
     """``data`` (rows, columns) float as CSV lines, each value as ``"%.12g" % value`` (what
-    ``numpy.savetxt(fmt="%.12g", delimiter=",")`` writes), bytes; ``None`` without the
-    compiled library."""
+    ``numpy.savetxt(fmt="%.12g", delimiter=",")`` writes), a ``memoryview`` of bytes;
+    ``None`` without the compiled library."""
     if lib is None:
         lib, _ = library()
         if lib is None:
             return None
     data = np.ascontiguousarray(data, dtype=float)
     rows, ncols = data.shape
-    size = rows * ncols * 32 + 64
-    buf = ctypes.create_string_buffer(size)
-    n = lib.rt_format_csv(data.ctypes.data, rows, ncols, buf, size)
+    size = rows * ncols * 34 + 64  # at most 33 bytes a value, its separator included
+    buf = np.empty(size, dtype=np.uint8)
+    n = lib.rt_format_csv(data.ctypes.data, rows, ncols, buf.ctypes.data, size)
     if n < 0:
-        raise RailtrackError("format_csv: buffer too small")  # cannot happen: 32 per value
-    return buf.raw[:n]
+        raise RailtrackError("format_csv: buffer too small")  # cannot happen (see size)
+    return memoryview(buf)[:n]
 
 
 def write_csv(path, data, header, block=65536):

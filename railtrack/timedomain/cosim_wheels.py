@@ -86,6 +86,12 @@ def _fit_model(params, positions):
 def check_step_wheels(params, positions, roughness, step, speed, tolerance=0.01):
     """:func:`railtrack.timedomain.cosim.check_step` for N wheels (hermite scheme): Nyquist,
     stability of the linearised N-wheel step map, the step chosen when ``None``."""
+    from ..statespace.fitcache import one_blas_thread
+    with one_blas_thread():  # dense linear algebra of order ~200: threads cost more
+        return _check_step_wheels(params, positions, roughness, step, speed, tolerance)
+
+
+def _check_step_wheels(params, positions, roughness, step, speed, tolerance):
     tolerance = positive("--tolerance", tolerance)
     f_top = top_frequency(roughness)
     ss = _fit_model(params, positions)

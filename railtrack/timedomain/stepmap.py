@@ -220,6 +220,18 @@ def polynomial_hold_ports(A, B, h, order=3):
 
 
 def bogie_step_map(ss, wheel_mass, k_contact, h):
+    """:func:`_bogie_step_map`, remembered as :func:`step_map` is (a copy each time)."""
+    key = ("bogie", ss.A.tobytes(), ss.B.tobytes(), ss.C.tobytes(), float(wheel_mass),
+           float(k_contact), float(h))
+    got = _MAPS.get(key)
+    if got is None:
+        if len(_MAPS) >= 256:
+            _MAPS.clear()
+        got = _MAPS[key] = _bogie_step_map(ss, wheel_mass, k_contact, h)
+    return got[0].copy(), got[1].copy()
+
+
+def _bogie_step_map(ss, wheel_mass, k_contact, h):
     """``(M, N)`` of the hermite scheme for N wheels (linearised contacts ``k_contact``,
     N/m) on the N-port fitted track ``ss`` (:class:`railtrack.statespace.mimo.MatrixStateSpace`).
 
@@ -266,13 +278,14 @@ def bogie_step_error(ss, wheel_mass, k_contact, h, f, positions, speed):
     N = ss.B.shape[1]
     m = M.shape[0] - 2 * N
     positions = np.asarray(positions, dtype=float)
+    f = np.atleast_1d(np.asarray(f, dtype=float))
+    alphas = ss(2j * np.pi * f)  # one eigendecomposition for all frequencies
     worst = []
-    for fk in np.atleast_1d(np.asarray(f, dtype=float)):
+    for fk, alpha in zip(f, alphas):
         w = 2 * np.pi * fk
         r = np.exp(1j * w * positions / speed)
         rho = np.concatenate([r, 1j * w * r]) * np.exp(1j * w * h)
         Z = np.linalg.solve(np.exp(1j * w * h) * np.eye(M.shape[0]) - M, Nm @ rho)
-        alpha = ss(np.array([1j * w]))[0]
         ref = np.linalg.solve(alpha + np.eye(N) * (-1 / (wheel_mass * w * w) + 1 / k_contact), r)
         worst.append(float(np.max(np.abs(Z[m:m + N] / ref - 1))))
     return np.array(worst)

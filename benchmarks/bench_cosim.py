@@ -162,6 +162,9 @@ def issue25(duration=10.0, kmh=160.0):
         argv = ["simulate", "--pad", "medium", "--fmu", "native", "--roughness", "random",
                 "--speed", f"{kmh:g}", "--duration", f"{duration:g}", "--out", out, "--json"]
         whole = {m: _command(argv, m) for m in ("auto", "python")}
+        whole_n = {N: _command(argv[:-2] + [str(Path(tmp) / f"w{N}.csv"), "--json", "--wheels",
+                                            str(N), "--spacing", "2.5"], "auto")
+                   for N in (2, 4)}
         h = 2e-4
         n = int(round(duration / h))
         rough = random_roughness(named_spectrum("parameter-set", p), speed, n * h, 20.0,
@@ -220,6 +223,11 @@ def issue25(duration=10.0, kmh=160.0):
             _best(run, 3 if m == "auto" else 1)
         print(f"| {N} | {1 / walls['auto']:.1f} | {1 / walls['python']:.2f} (1 s run) | "
               f"{walls['python'] / walls['auto']:.0f} |")
+    print("\nwhole simulate command beyond start-up, compiled master, at the chosen step:")
+    print("| wheels | s | real-time factor | / one wheel's command |")
+    print("|---|---|---|---|")
+    for N, wall in ((1, whole["auto"]), *whole_n.items()):
+        print(f"| {N} | {wall:.3f} | {duration / wall:.1f} | {wall / whole['auto']:.2f} |")
 
 
 if __name__ == "__main__":

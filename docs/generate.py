@@ -364,6 +364,8 @@ KEY_DOCS = {
     "passive": "passive by the exact test", "duration": "simulated time, s",
     "steps": "number of steps", "wall_time": "time of the stepping loop, s",
     "max_contact_force": "N", "min_contact_force": "N", "contact_lost": "contact lost in any step",
+    "master": "which stepped the regular steps: compiled (C) or python",
+    "master_note": "why the Python loop ran (master python only)",
     "samples": "samples asked for", "computed": "samples computed in this run",
     "reused": "samples reused from the table", "rejected": "rows dropped as invalid",
     "results_digest": "sha256 of the results in sample order",

@@ -109,14 +109,19 @@ def test_harmonic_response_matches_receptance_matrix(fmu, params):
     print(f"multi-port FMU vs receptance matrix: worst {worst:.2e} of the largest entry")
 
 
-def test_layout_without_a_fit_is_a_clear_error(tmp_path):
-    """No stored MIMO fit for that layout: exit status 2, the command to make it, nothing written."""
+def test_layout_without_a_committed_fit_is_fitted_on_demand(tmp_path):
+    """No committed MIMO fit for that layout: ``build-fmu`` fits it on demand (cached, checked:
+    tests/test_fitcache.py) and builds the FMU, whose embedded fit is that layout's."""
+    import json
+    import zipfile
     res = subprocess.run([sys.executable, "-m", "railtrack.cli", "build-fmu", "--out",
                           str(tmp_path / "o"), "--positions", "0,-3.7"],
                          capture_output=True, text=True)
-    assert res.returncode == 2 and "no precomputed fit" in res.stderr and "0,-3.7" in res.stderr
+    assert res.returncode == 0, res.stderr
     assert "Traceback" not in res.stderr
-    assert not (tmp_path / "o" / "RailTrack.fmu").exists()
+    with zipfile.ZipFile(tmp_path / "o" / "RailTrack.fmu") as z:
+        doc = json.loads(z.read("resources/railtrack_fits/bogie.json"))
+    assert doc["positions"] == [0.0, -3.7] and all(doc["checks"]["passed"].values())
 
 
 def _run(path, U, h):

@@ -10,6 +10,9 @@ rounding ties, values just below a decade, subnormals, signed zeros, infinities 
 """
 import json
 import os
+import shutil
+import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -232,3 +235,37 @@ def test_two_wheels_near_loss_and_a_step_handed_back(lib, bogie_native, params):
             track.close()
         errors.append(str(exc.value))
     assert "did not converge" in errors[0] and errors[1] == errors[0]
+
+
+@pytest.mark.skipif(not shutil.which("valgrind"), reason="valgrind not installed (.ci/run "
+                    "installs it)")
+def test_the_compiled_loops_are_valgrind_clean(lib, params, tmp_path):
+    """Both loops and the formatter linked into a small C host on a rigid stand-in track
+    (tests/c_host/master_host.c): no memory error, no leak; the wheel at rest under its
+    load stays there (every step regular, the force the static load to 1e-12)."""
+    from railtrack.timedomain.cosim_wheels import _Maps
+    from railtrack.timedomain.schemes import _HermiteStep
+    h, M, Q, C_c = 2e-4, params.wheel_mass, params.load, params.contact_constant
+    k = _HermiteStep(np.zeros((2, 4)), h, M)
+    E, Bc = 1.5 * k.e * C_c, 1.5 * k.b * C_c
+    one = [h, Q, C_c, (Q / C_c) ** (2 / 3), 1e-3, k.a, k.b, k.c, k.e, E, Bc,
+           C_c * (k.a * E - Bc * k.c), -(k.a * C_c + E), *k.kd0, *k.kv0, *k.T0[2], *k.T0[3],
+           *k.T1[2], *k.T1[3], *k.Wu, *k.Wv]
+    mp = _Maps(np.zeros((4, 8)), h, M, 2)
+    two = [*mp.L0.ravel(), *mp.L1.ravel(), *mp.T0.ravel(), *mp.T1.ravel(), *mp.Wu, *mp.Wv,
+           h, Q, C_c, (Q / C_c) ** (2 / 3), 1e-3]
+    exe = tmp_path / "master_host"
+    src = Path(__file__).parent / "c_host" / "master_host.c"
+    subprocess.run(["cc", "-std=c99", "-g", "-O1", "-Wall", "-Wextra", "-Werror",
+                    "-ffp-contract=off", str(src), str(compiled.MASTER_SOURCE), "-o", str(exe),
+                    "-lm"], check=True, capture_output=True, text=True)
+    res = subprocess.run(["valgrind", "--error-exitcode=3", "--leak-check=full",
+                          "--errors-for-leak-kinds=definite,indirect,possible", str(exe),
+                          *map(repr, one + two)], capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0 and "ERROR SUMMARY: 0 errors" in res.stderr, res.stderr[-3000:]
+    lines = dict(line.split(" ", 1) for line in res.stdout.splitlines())
+    steps, force = lines["one"].split()
+    assert int(steps) == 2000 and abs(float(force) / Q - 1) <= 1e-12
+    steps, *forces = lines["two"].split()
+    assert int(steps) == 2000 and all(abs(float(x) / Q - 1) <= 1e-12 for x in forces)
+    assert int(lines["csv"]) > 0

@@ -426,7 +426,15 @@ static int format_g12(double v, char *out)
         memcpy(out, "nan", 4);
         return 3;
     }
-    if (v == 0.0 || isinf(v))
+    if (v == 0.0) { /* the contact_lost columns: mostly zeros */
+        if (signbit(v)) {
+            memcpy(out, "-0", 3);
+            return 2;
+        }
+        memcpy(out, "0", 2);
+        return 1;
+    }
+    if (isinf(v))
         return snprintf(out, 32, "%.12g", v);
     a = fabs(v);
     frexp(a, &e); /* a in [2^(e-1), 2^e): the decimal exponent within one, corrected below */

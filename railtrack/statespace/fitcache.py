@@ -37,6 +37,9 @@ MAX_REL_ERROR = 0.005
 """Largest error of a cached fit, relative to the largest entry (6-700 Hz, static)."""
 
 
+_READ = {}  # the entry read and found usable, by path, modification time and size
+
+
 def cache_path(params, positions):
     """Path of the cached fit of wheels at ``positions`` (m) for ``params``."""
     from ..resources import FIT_CACHE_DIR
@@ -110,12 +113,18 @@ def cached_bogie_fit(params, positions, progress=None, log=None):
     path = cache_path(params, positions)
     if path.exists():
         try:
-            doc = json.loads(path.read_text())
+            stat = path.stat()
+            key = (str(path), stat.st_mtime_ns, stat.st_size, params.fit_digest)
+            doc = _READ.get(key)
+            if doc is None:
+                doc = json.loads(path.read_text())
         except (OSError, ValueError, UnicodeDecodeError) as exc:
             doc, why = None, f"unreadable ({exc})"
         else:
-            why = _usable(doc, params, positions)
+            why = _usable(doc, params, positions) if key not in _READ else None
         if why is None:
+            _READ.clear()  # one entry: the layout of the run
+            _READ[key] = doc
             return {**doc, "parameter_digest": params.digest}
         if log:
             log(f"rebuilding the cached fit {path}: {why}")

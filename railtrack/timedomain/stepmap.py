@@ -64,12 +64,8 @@ def step_map(ss, wheel_mass, k_contact, h, scheme, rate_extra=None):
     key = (ss.A.tobytes(), ss.B.tobytes(), ss.C.tobytes(), float(wheel_mass),
            float(k_contact), float(h), scheme,
            None if rate_extra is None else np.asarray(rate_extra, dtype=float).tobytes())
-    got = _MAPS.get(key)
-    if got is None:
-        if len(_MAPS) >= 256:
-            _MAPS.clear()
-        got = _MAPS[key] = _step_map(ss, wheel_mass, k_contact, h, scheme, rate_extra)
-    M, N, row, fr, shift = got
+    M, N, row, fr, shift = _remembered(key, lambda: _step_map(ss, wheel_mass, k_contact, h,
+                                                               scheme, rate_extra))
     return M.copy(), N.copy(), row.copy(), fr.copy(), shift
 
 
@@ -219,15 +215,25 @@ def polynomial_hold_ports(A, B, h, order=3):
     return E[:n, :n], E[:n, n:].reshape(n, N, m).transpose(0, 2, 1)
 
 
-def bogie_step_map(ss, wheel_mass, k_contact, h):
-    """:func:`_bogie_step_map`, remembered as :func:`step_map` is (a copy each time)."""
-    key = ("bogie", ss.A.tobytes(), ss.B.tobytes(), ss.C.tobytes(), float(wheel_mass),
-           float(k_contact), float(h))
+def _bogie_key(ss, wheel_mass, k_contact, h, *more):
+    return ("bogie", ss.A.tobytes(), ss.B.tobytes(), ss.C.tobytes(), float(wheel_mass),
+            float(k_contact), float(h), *more)
+
+
+def _remembered(key, make):
+    """``make()``, remembered under ``key`` in :data:`_MAPS`."""
     got = _MAPS.get(key)
     if got is None:
         if len(_MAPS) >= 256:
             _MAPS.clear()
-        got = _MAPS[key] = _bogie_step_map(ss, wheel_mass, k_contact, h)
+        got = _MAPS[key] = make()
+    return got
+
+
+def bogie_step_map(ss, wheel_mass, k_contact, h):
+    """:func:`_bogie_step_map`, remembered as :func:`step_map` is (a copy each time)."""
+    got = _remembered(_bogie_key(ss, wheel_mass, k_contact, h),
+                      lambda: _bogie_step_map(ss, wheel_mass, k_contact, h))
     return got[0].copy(), got[1].copy()
 
 
@@ -267,13 +273,26 @@ def _bogie_step_map(ss, wheel_mass, k_contact, h):
 
 
 def bogie_spectral_radius(ss, wheel_mass, k_contact, h):
-    return float(np.abs(np.linalg.eigvals(bogie_step_map(ss, wheel_mass, k_contact, h)[0])).max())
+    """Spectral radius of :func:`bogie_step_map` (remembered: the step choice and the guard
+    rails of one run ask twice)."""
+    return _remembered(_bogie_key(ss, wheel_mass, k_contact, h, "rho"), lambda: float(
+        np.abs(np.linalg.eigvals(bogie_step_map(ss, wheel_mass, k_contact, h)[0])).max()))
 
 
 def bogie_step_error(ss, wheel_mass, k_contact, h, f, positions, speed):
     """Largest ``|H_h,j/H_j − 1|`` over the wheels at frequencies ``f`` (Hz): the discrete
     force response of each wheel to the roughness met with the delays ``x_j/V``, against
-    the continuous coupled solve with the same fitted matrix."""
+    the continuous coupled solve with the same fitted matrix (remembered, a copy each
+    time)."""
+    f = np.atleast_1d(np.asarray(f, dtype=float))
+    x = np.asarray(positions, dtype=float)
+    return _remembered(_bogie_key(ss, wheel_mass, k_contact, h, "error", f.tobytes(),
+                                  x.tobytes(), float(speed)),
+                       lambda: _bogie_step_error(ss, wheel_mass, k_contact, h, f, x,
+                                                 speed)).copy()
+
+
+def _bogie_step_error(ss, wheel_mass, k_contact, h, f, positions, speed):
     M, Nm = bogie_step_map(ss, wheel_mass, k_contact, h)
     N = ss.B.shape[1]
     m = M.shape[0] - 2 * N

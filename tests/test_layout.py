@@ -19,7 +19,7 @@ LAYERS = ["track", "frequency", "statespace", "fmu", "timedomain"]
 TOP = {"study", "plots", "plots_bogie", "plots_discrete", "cli", "__init__"}
 MAX_LINES = 700
 """Size limit of a module (lines; the rule is "past ~600 lines split along seams")."""
-OVER_THE_LIMIT = {"timedomain/cosim.py"}
+OVER_THE_LIMIT = set()
 """Modules still past :data:`MAX_LINES`, each with its split under way (issue 22)."""
 
 

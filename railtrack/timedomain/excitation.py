@@ -65,6 +65,12 @@ class Harmonics:
     def rms(self):
         return float(np.sqrt(np.sum(self.amplitude ** 2) / 2))
 
+    def delayed(self, delay):
+        """``t -> r(t + delay)`` as :class:`Harmonics` (phases advanced by ``2π f delay``;
+        ``delay`` in s), so that it is sampled by one inverse FFT on the step grid too."""
+        return Harmonics(self.f, self.amplitude, self.phase + 2 * np.pi * self.f * delay,
+                         self.period)
+
 
 def harmonic_roughness(amplitude, frequency):
     """One harmonic of peak ``amplitude`` (m) at ``frequency`` (Hz), ``r = a sin(2π f t)``."""
@@ -180,3 +186,48 @@ def profile_roughness(x, r, speed, duration, step, where="--roughness-profile"):
             f"{speed / (2 * dx):.4g} Hz at {speed * 3.6:g} km/h, below the {f_top:g} Hz the run "
             f"needs; allowed: spacing <= {speed / (2 * f_top):.4g} m")
     return Profile(x, r, speed)
+
+
+def _rate_of(roughness):
+    """A function ``t -> r'(t)`` (m/s) for the roughness kinds railtrack makes."""
+    if isinstance(roughness, Harmonics):
+        d = Harmonics(roughness.f, roughness.amplitude * 2 * np.pi * roughness.f,
+                      roughness.phase + np.pi / 2, roughness.period)
+        return d.sample
+    if isinstance(roughness, Defect):
+        def rate(t):
+            s = np.asarray(t, dtype=float) * roughness.speed - roughness.start
+            if roughness.kind == "flat":
+                s = np.where(s >= 0, np.mod(s, 2 * np.pi * roughness.wheel_radius), s)
+            inside = (s >= 0) & (s <= roughness.length)
+            k = 2 * np.pi / roughness.length
+            return np.where(inside, -0.5 * roughness.depth * k * roughness.speed
+                            * np.sin(k * s), 0.0)
+        return rate
+
+    def rate(t, dt=1e-7):  # any other roughness: central difference
+        t = np.asarray(t, dtype=float)
+        return (roughness.sample(t + dt) - roughness.sample(t - dt)) / (2 * dt)
+    return rate
+
+
+def _ramped(roughness, ramp, delay=0.0):
+    """``t -> (r, r')`` of the roughness at ``t + delay`` (s) with the raised-cosine fade-in
+    over ``ramp`` s (of ``t + delay``). A delayed :class:`Harmonics` is sampled as its
+    :meth:`~Harmonics.delayed` copy (one inverse FFT instead of a sum per harmonic)."""
+    offset = delay
+    if delay and isinstance(roughness, Harmonics):
+        roughness, offset = roughness.delayed(delay), 0.0
+    rate = _rate_of(roughness)
+
+    def at(t):
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        r, dr = roughness.sample(t + offset), rate(t + offset)
+        if ramp > 0:
+            tr = t + delay
+            inside = tr < ramp
+            w = np.where(inside, 0.5 * (1 - np.cos(np.pi * tr / ramp)), 1.0)
+            dw = np.where(inside, 0.5 * np.pi / ramp * np.sin(np.pi * tr / ramp), 0.0)
+            r, dr = r * w, dr * w + r * dw
+        return r, dr
+    return at

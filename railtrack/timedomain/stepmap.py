@@ -55,7 +55,21 @@ def plant(ss, wheel_mass, rate_extra=None):
     return A, B, c_delta, c_rate, -float(ss.C @ ss.B)
 
 
+_MAPS = {}  # step maps made in this process (the step choice and the guards ask again)
+
+
 def step_map(ss, wheel_mass, k_contact, h, scheme, rate_extra=None):
+    """:func:`_step_map`, remembered for the same model, wheel, contact, step and scheme
+    (a copy returned each time)."""
+    key = (ss.A.tobytes(), ss.B.tobytes(), ss.C.tobytes(), float(wheel_mass),
+           float(k_contact), float(h), scheme,
+           None if rate_extra is None else np.asarray(rate_extra, dtype=float).tobytes())
+    M, N, row, fr, shift = _remembered(key, lambda: _step_map(ss, wheel_mass, k_contact, h,
+                                                               scheme, rate_extra))
+    return M.copy(), N.copy(), row.copy(), fr.copy(), shift
+
+
+def _step_map(ss, wheel_mass, k_contact, h, scheme, rate_extra=None):
     """``(M, N, force_row, shift)`` of one scheme at step ``h`` (s) (``rate_extra``: as
     :func:`plant`).
 
@@ -201,7 +215,29 @@ def polynomial_hold_ports(A, B, h, order=3):
     return E[:n, :n], E[:n, n:].reshape(n, N, m).transpose(0, 2, 1)
 
 
+def _bogie_key(ss, wheel_mass, k_contact, h, *more):
+    return ("bogie", ss.A.tobytes(), ss.B.tobytes(), ss.C.tobytes(), float(wheel_mass),
+            float(k_contact), float(h), *more)
+
+
+def _remembered(key, make):
+    """``make()``, remembered under ``key`` in :data:`_MAPS`."""
+    got = _MAPS.get(key)
+    if got is None:
+        if len(_MAPS) >= 256:
+            _MAPS.clear()
+        got = _MAPS[key] = make()
+    return got
+
+
 def bogie_step_map(ss, wheel_mass, k_contact, h):
+    """:func:`_bogie_step_map`, remembered as :func:`step_map` is (a copy each time)."""
+    got = _remembered(_bogie_key(ss, wheel_mass, k_contact, h),
+                      lambda: _bogie_step_map(ss, wheel_mass, k_contact, h))
+    return got[0].copy(), got[1].copy()
+
+
+def _bogie_step_map(ss, wheel_mass, k_contact, h):
     """``(M, N)`` of the hermite scheme for N wheels (linearised contacts ``k_contact``,
     N/m) on the N-port fitted track ``ss`` (:class:`railtrack.statespace.mimo.MatrixStateSpace`).
 
@@ -237,24 +273,38 @@ def bogie_step_map(ss, wheel_mass, k_contact, h):
 
 
 def bogie_spectral_radius(ss, wheel_mass, k_contact, h):
-    return float(np.abs(np.linalg.eigvals(bogie_step_map(ss, wheel_mass, k_contact, h)[0])).max())
+    """Spectral radius of :func:`bogie_step_map` (remembered: the step choice and the guard
+    rails of one run ask twice)."""
+    return _remembered(_bogie_key(ss, wheel_mass, k_contact, h, "rho"), lambda: float(
+        np.abs(np.linalg.eigvals(bogie_step_map(ss, wheel_mass, k_contact, h)[0])).max()))
 
 
 def bogie_step_error(ss, wheel_mass, k_contact, h, f, positions, speed):
     """Largest ``|H_h,j/H_j − 1|`` over the wheels at frequencies ``f`` (Hz): the discrete
     force response of each wheel to the roughness met with the delays ``x_j/V``, against
-    the continuous coupled solve with the same fitted matrix."""
+    the continuous coupled solve with the same fitted matrix (remembered, a copy each
+    time)."""
+    f = np.atleast_1d(np.asarray(f, dtype=float))
+    x = np.asarray(positions, dtype=float)
+    return _remembered(_bogie_key(ss, wheel_mass, k_contact, h, "error", f.tobytes(),
+                                  x.tobytes(), float(speed)),
+                       lambda: _bogie_step_error(ss, wheel_mass, k_contact, h, f, x,
+                                                 speed)).copy()
+
+
+def _bogie_step_error(ss, wheel_mass, k_contact, h, f, positions, speed):
     M, Nm = bogie_step_map(ss, wheel_mass, k_contact, h)
     N = ss.B.shape[1]
     m = M.shape[0] - 2 * N
     positions = np.asarray(positions, dtype=float)
+    f = np.atleast_1d(np.asarray(f, dtype=float))
+    alphas = ss(2j * np.pi * f)  # one eigendecomposition for all frequencies
     worst = []
-    for fk in np.atleast_1d(np.asarray(f, dtype=float)):
+    for fk, alpha in zip(f, alphas):
         w = 2 * np.pi * fk
         r = np.exp(1j * w * positions / speed)
         rho = np.concatenate([r, 1j * w * r]) * np.exp(1j * w * h)
         Z = np.linalg.solve(np.exp(1j * w * h) * np.eye(M.shape[0]) - M, Nm @ rho)
-        alpha = ss(np.array([1j * w]))[0]
         ref = np.linalg.solve(alpha + np.eye(N) * (-1 / (wheel_mass * w * w) + 1 / k_contact), r)
         worst.append(float(np.max(np.abs(Z[m:m + N] / ref - 1))))
     return np.array(worst)

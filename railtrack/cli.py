@@ -816,6 +816,12 @@ def cmd_figures(args):
     check_folder(args.out, "--out")
     p = _params(args)
     psd, rdoc = _psd(args, p)
+    if args.rolling:  # the README figure of the rolling wheel (docs/rolling.md)
+        require(not args.discrete, "--rolling and --discrete are separate runs; give one")
+        from .plots_rolling import rolling_figures
+        written = rolling_figures(p, args.out, progress=log, fmt=args.format)
+        return emit(args, {"out": str(args.out), "files": [str(w) for w in written]},
+                    "\n".join(str(w) for w in written))
     if args.discrete:  # the README figures of the track models (docs/model.md section 13)
         from .plots_discrete import discrete_figures
         written = discrete_figures(p, args.out, psd=psd, roughness=rdoc["name"],
@@ -1031,6 +1037,10 @@ def build_parser():
     c.add_argument("--discrete", action="store_true", help="instead: the figures and table "
                    "of the track models (discrete supports, Timoshenko rail, decay rates) "
                    "shown in the README")
+    c.add_argument("--rolling", action="store_true", help="instead: the contact force's "
+                   "spectrum on a smooth rail, wheel rolling over discrete supports, the "
+                   "three pads at 80 and 160 km/h (Timoshenko bay FMUs; needs fmpy), shown "
+                   "in the README")
     c = command("build-fmu", cmd_build_fmu, "Build RailTrack.fmu (PythonFMU), "
                 "RailTrackNative.fmu (C, FMI 2.0) and RailTrackNative3.fmu (C, FMI 3.0).",
                 needs=("fmpy", "pythonfmu"))

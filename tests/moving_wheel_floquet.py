@@ -104,8 +104,14 @@ def moving_receptance(omega, orders, rail, bay, supports, speed, *, b=0.0, kmax=
 
 def harmonic_balance(rail, bay, supports, *, speed, wheel_mass, load, C_c, b=0.0,
                      n_harm=6, hertz="linear", kmax=400.0, dk=0.002, n_time=256,
-                     tol=1e-10, max_iter=50):
+                     tol=1e-10, max_iter=50, green_speed=None, static_green_speed=None):
     """Steady contact force on a smooth rail at the sleeper-passing harmonics.
+
+    ``green_speed`` / ``static_green_speed`` (m/s, default ``speed``): the speed of the
+    moving Green's function in the dynamic terms ``A_{k−n}(nΩ)``, n ≠ 0, and in the static
+    load's term ``A_k(0) Q`` (Ω stays ``2πV/d``). Near 0 (e.g. 1e-4 m/s) they are the
+    frozen receptance's Fourier coefficients over the bay: the structure of a model that
+    takes the track under the wheel as frozen at its current place.
 
     Returns dict: ``F`` complex (n_harm,) — the peak-amplitude phasors of harmonics
     1…n_harm of ``F(t) = Q + Σ Re(F_k e^{ikΩt})`` (the convention of
@@ -115,15 +121,23 @@ def harmonic_balance(rail, bay, supports, *, speed, wheel_mass, load, C_c, b=0.0
     Om = 2 * np.pi * speed / bay
     ks = [k for k in range(-K, K + 1) if k != 0]
     orders = list(range(-2 * K, 2 * K + 1))
-    A = {}
-    for n in range(0, K + 1):
-        a = moving_receptance(n * Om, orders, rail, bay, supports, speed, b=b, kmax=kmax, dk=dk)
-        for m, v in zip(orders, a):
-            A[m, n] = v
-            A[-m, -n] = np.conj(v)
+    def table(vg):
+        A = {}
+        for n in range(0, K + 1):
+            a = moving_receptance(n * Om, orders, rail, bay, supports, vg, b=b, kmax=kmax,
+                                  dk=dk)
+            for m, v in zip(orders, a):
+                A[m, n] = v
+                A[-m, -n] = np.conj(v)
+        return A
+
+    vd = speed if green_speed is None else green_speed
+    vs = speed if static_green_speed is None else static_green_speed
+    A = table(vd)
+    A_static = A if vs == vd else table(vs)
     kH = 1.5 * C_c ** (2 / 3) * load ** (1 / 3)
     Amat = np.array([[A[k - n, n] for n in ks] for k in ks])  # W_k from F_n, n ≠ 0
-    wq = np.array([A[k, 0] for k in ks]) * load  # W_k from the static load
+    wq = np.array([A_static[k, 0] for k in ks]) * load  # W_k from the static load
     wheel = np.array([1 / (wheel_mass * (k * Om) ** 2) for k in ks])
     lin = np.diag(1 / kH - wheel) + Amat
     Fk = np.linalg.solve(lin, -wq)

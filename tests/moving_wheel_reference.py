@@ -257,7 +257,7 @@ class Track:
 
 
 def run(track, *, wheel_mass, load, C_c, speed, x0, t_end, dt, roughness=None,
-        record_every=1, max_branch_iter=20):
+        record_every=1, max_branch_iter=20, constant_force=False):
     """Roll (or hold, ``speed = 0``) the wheel from the static state at ``x0``.
 
     Parameters
@@ -271,6 +271,9 @@ def run(track, *, wheel_mass, load, C_c, speed, x0, t_end, dt, roughness=None,
         s. Steps ``round(t_end/dt)``.
     roughness : callable ``(t, x) -> r`` (m, positive compressing the contact), optional.
     record_every : int
+    constant_force : bool
+        Instead of the wheel and the contact: the constant force ``load`` moving at
+        ``speed`` (the moving-load problem; ``F`` is then ``load`` throughout).
 
     Returns
     -------
@@ -328,7 +331,9 @@ def run(track, *, wheel_mass, load, C_c, speed, x0, t_end, dt, roughness=None,
             dfree = p_w - N @ u_free[d] + r
             kap = kw + N @ g[d]
             # δ + κ C_c δ^{3/2} = δ_free: Newton from above (convex, increasing)
-            if dfree <= 0:
+            if constant_force:
+                dl = delta0
+            elif dfree <= 0:
                 dl = dfree
             else:
                 dl = min(dfree, (dfree / (kap * C_c)) ** (2 / 3))
@@ -339,7 +344,7 @@ def run(track, *, wheel_mass, load, C_c, speed, x0, t_end, dt, roughness=None,
                     dl -= step
                     if abs(step) <= 1e-15 * dfree:
                         break
-            Fn = C_c * max(dl, 0.0) ** 1.5
+            Fn = load if constant_force else C_c * max(dl, 0.0) ** 1.5
             Un = u_free + g * Fn
             st = track.support_state(Un)
             if np.array_equal(st[4], rp) and np.array_equal(st[7], rb):
@@ -421,3 +426,29 @@ def sleeper_passing_force(rail, bay, supports, *, wheel_mass, load, C_c, speed,
     halves = np.array([harmonics(rec["t"], rec["F"], f0, orders, (n_settle + i * h) * T, h)
                        for i in (0, 1)])
     return {"amplitude": amp, "halves": halves, "record": rec, "track": tr}
+
+
+def moving_load_lines(rail, bay, supports, *, load, speed, n_settle=10, n_analyse=6,
+                      elements_per_bay=6, steps_per_bay=100, margin_bays=8, ramp_bays=4,
+                      orders=(1, 2), n_static=48):
+    """The rail under a constant force ``load`` moving at ``speed`` on the smooth track,
+    against the same track's quasi-static deflection under the force.
+
+    Returns dict: ``moving`` (complex, len(orders), m: the harmonics n V/d of the rail
+    displacement under the moving force, from a ``run`` with ``constant_force``, settled
+    and analysed as in :func:`sleeper_passing_force`) and ``static`` (the Fourier
+    coefficients, same convention, of ``w0(ξ)`` from ``Track.static`` at ``n_static``
+    positions per bay: the V → 0 limit).
+    """
+    n_bays = n_settle + n_analyse
+    tr = Track(rail, bay, supports, margin_bays + ramp_bays, n_bays + margin_bays + ramp_bays,
+               elements_per_bay, ramp_bays=ramp_bays, ramp_a=2 * np.pi * 100 * 0.5,
+               ramp_b=0.5 / (2 * np.pi * 1000))
+    T = bay / speed
+    rec = run(tr, wheel_mass=1.0, load=load, C_c=1.0, speed=speed, x0=0.0,
+              t_end=n_bays * T, dt=T / steps_per_bay, constant_force=True)
+    moving = harmonics(rec["t"], rec["w"], 1 / T, orders, n_settle * T, n_analyse)
+    xi = np.arange(n_static) / n_static
+    w0 = np.array([tr.rail_w(tr.static(x * bay, load)[0], x * bay) for x in xi])
+    static = np.array([2 * np.mean(w0 * np.exp(-2j * np.pi * m * xi)) for m in orders])
+    return {"moving": moving, "static": static}

@@ -13,8 +13,8 @@ PKG = ROOT / "railtrack"
 # lowest first; the shared utilities sit below everything, the user-facing modules on top
 UTILITIES = {"errors", "units", "outputs", "resources", "extras"}
 LAYERS = ["track", "frequency", "statespace", "fmu", "timedomain"]
-TOP = {"study", "plots", "plots_bogie", "plots_discrete", "cli", "cli_wheels", "cli_discrete",
-       "cli_spectra", "cli_checks", "cli_rolling", "__init__"}
+TOP = {"study", "plots", "plots_bogie", "plots_discrete", "plots_rolling", "cli", "cli_wheels",
+       "cli_discrete", "cli_spectra", "cli_checks", "cli_rolling", "__init__"}
 
 
 def layer_of(dotted):

@@ -16,8 +16,8 @@ import pytest
 
 from discrete_reference import fe_harmonic, fe_static, series_bilinear, uic60
 from discrete_reference_periodic import periodic_receptance
-from moving_wheel_reference import (Supports, Track, energy, harmonics, linear_supports, run,
-                                    sleeper_passing_force)
+from moving_wheel_reference import (Supports, Track, energy, harmonics, linear_supports,
+                                    moving_load_lines, run, sleeper_passing_force)
 from reference import hertz_constant_ref
 
 D = 0.577
@@ -226,6 +226,54 @@ def test_floquet_harmonic_balance_against_the_time_domain_fe(C_c, kmh, n_settle,
     assert np.all(err < [5e-3, 2.5e-2]), (np.abs(fe), np.abs(hb))
     assert np.all(np.abs(np.angle(fe / hb)) < 1e-2), np.angle(fe / hb)
     assert 600 < abs(hb[0]) < 700  # the line is there: 644 / 649 N
+
+
+@pytest.mark.parametrize("kmh", [80.0, 160.0])
+def test_moving_load_lines_against_the_moving_green_function(kmh):
+    """A constant force moving on uniform linear supports (the elastic parts, viscous
+    dampers, no rail loss): the rail's harmonics under it from the FE run
+    (``moving_load_lines``, ``constant_force``) against ``2 Q A_m(0)`` of the periodic
+    track's moving Green's function. Measured |FE/Floquet − 1|: 80 km/h 2.6e-4 (V/d),
+    8.5e-3 (2V/d); 160 km/h 3.3e-4, 5.7e-3; phases within 4.1e-3 rad. And the physics the
+    bay-scheduled model leaves out (docs/model.md section 12): at 160 km/h the 2V/d line
+    (154 Hz) under the moving load is 3.08 dB above its quasi-static value (2.70 vs
+    1.90 µm; 80 km/h +0.21 dB)."""
+    from moving_wheel_floquet import moving_receptance
+    V = kmh / 3.6
+    sup = linear_supports(PAD[0], BALLAST[0], TAU_P * PAD[0], TAU_B * BALLAST[0], MS)
+    fe = moving_load_lines(RAIL, D, sup, load=Q, speed=V)
+    ref = 2 * Q * moving_receptance(0.0, [1, 2], RAIL, D, support_dynamic, V, kmax=200.0,
+                                    dk=0.05)
+    err = np.abs(fe["moving"] / ref - 1)
+    assert np.all(err < [1.5e-3, 2.5e-2]), (np.abs(fe["moving"]), np.abs(ref))
+    assert np.all(np.abs(np.angle(fe["moving"] / ref)) < 1.5e-2)
+    gain = np.abs(fe["moving"] / fe["static"])
+    if kmh == 160.0:
+        assert gain[1] > 1.3, gain
+
+
+def test_a_frozen_track_misses_the_moving_static_load(C_c):
+    """What a model that takes the track under the wheel as frozen at its place (the
+    bay-scheduled model's structure, docs/model.md section 12) costs on uniform linear
+    supports, by the periodic harmonic balance with the Green's function's speed set near 0
+    in its dynamic terms, its static-load term or both (linearised Hertz, no rail loss).
+    Measured against the moving one, 160 km/h, V/d and 2V/d: both frozen −0.52 and
+    −3.16 dB; only the dynamic terms frozen −0.17 and −0.02 dB; only the static load's
+    −0.35 and −3.12 dB: the 2V/d deficit is the static load taken as quasi-static."""
+    from moving_wheel_floquet import harmonic_balance
+    V = 160 / 3.6
+    kw = dict(speed=V, wheel_mass=MW, load=Q, C_c=C_c, n_harm=4, kmax=200.0, dk=0.05)
+    ref = np.abs(harmonic_balance(RAIL, D, support_dynamic, **kw)["F"][:2])
+
+    def db(**frozen):
+        F = harmonic_balance(RAIL, D, support_dynamic, **kw, **frozen)["F"][:2]
+        return 20 * np.log10(np.abs(F) / ref)
+    both = db(green_speed=1e-4, static_green_speed=1e-4)
+    dynamic = db(green_speed=1e-4, static_green_speed=V)
+    static = db(green_speed=V, static_green_speed=1e-4)
+    assert both[1] < -2.5 and static[1] < -2.5, (both, static)
+    assert np.all(np.abs(dynamic) < 0.5), dynamic
+    assert abs(static[1] - both[1]) < 0.2, (both, static)
 
 
 def test_moving_green_function_at_rest_is_the_bay_average():

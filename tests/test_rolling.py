@@ -99,6 +99,25 @@ def test_smooth_rail_passing_lines_against_a_direct_integration(fits, params, fm
     assert err < 1e-3, err
 
 
+def test_the_readme_figures_lines_against_a_direct_integration(fits, params, fmu):
+    """``railtrack figures --rolling``'s numbers (``plots_rolling.passing_lines``: its step,
+    window and FFT) on the closed-form fits at 160 km/h against the direct integration's
+    lines over the same window. Measured: see the assert."""
+    pytest.importorskip("matplotlib")
+    from railtrack.plots_rolling import N_ANALYSE, N_SETTLE, passing_lines
+    r = passing_lines(params, fits, "medium", V160, fmu)
+    h, spb = r["step"], r["steps_per_bay"]
+    period = fits.bay / V160
+    assert abs(spb * h - period) < 1e-12 * period
+    assert r["frequency"][0] == pytest.approx(1 / period, rel=1e-12)
+    t = (N_SETTLE * spb + np.arange(N_ANALYSE * spb)) * h
+    ref = _direct(fits, params, V160, t[-1], t)
+    want = _lines(ref, h, 1 / period)
+    got = np.array(r["amplitude"][:3])
+    assert want.min() > 100
+    assert np.abs(got / want - 1).max() < 1e-3, (got, want)
+
+
 def test_no_line_without_sleepers(fits, params, fmu):
     """The same run on a track whose bay fits do not vary along the bay (every knot the
     mid-span one): a constant force, no passing lines (the excitation is the bay's)."""

@@ -17,7 +17,8 @@ import pytest
 pytest.importorskip("fmpy")
 
 from discrete_reference import Rail  # noqa: E402
-from moving_wheel_reference import Supports, harmonics, sleeper_passing_force  # noqa: E402
+from moving_wheel_reference import (Supports, harmonics, moving_load_lines,  # noqa: E402
+                                    sleeper_passing_force)
 
 PAD, BEAM = "medium", "timoshenko"
 N_SETTLE, N_ANALYSE = 10, 6  # bays
@@ -40,7 +41,7 @@ def viscous_bay_fmu(tmp_path_factory):
     return p, fits, path
 
 
-def _reference(p, speed):
+def _supports(p):
     v = p.variant(PAD)
     pad, bal = v.pad_fit.law, v.ballast_fit.law
     w_p = 2 * np.pi * p.pad_damping.f_viscous
@@ -48,7 +49,11 @@ def _reference(p, speed):
     sup = Supports((pad.k_elastic, pad.k_rigid, pad.u_transition),
                    (bal.k_elastic, bal.k_rigid, bal.u_transition),
                    p.pad_damping.eta / w_p, p.ballast_damping.eta / w_b, p.sleeper_mass / 2)
-    rail = Rail(p.EI, p.m, p.kappa * p.G * p.A, p.m * p.I / p.A, 0.0)
+    return sup, Rail(p.EI, p.m, p.kappa * p.G * p.A, p.m * p.I / p.A, 0.0)
+
+
+def _reference(p, speed):
+    sup, rail = _supports(p)
     # 6 elements and 100 steps per bay: within 0.13 dB of the converged lines (the
     # reference's own convergence study, tests/test_moving_wheel_reference.py)
     return sleeper_passing_force(rail, p.d, sup, wheel_mass=p.wheel_mass, load=p.load,
@@ -89,15 +94,86 @@ def test_the_sleeper_passing_line_against_the_moving_wheel_fe_track(lines):
 
 def test_the_second_passing_harmonic_against_the_moving_wheel_fe_track(lines, request):
     """|F| at 2V/d. Measured: +1.33 dB at 80 km/h (206 vs 177 N), −4.55 dB at 160 km/h
-    (524 vs 884 N). A likely cause, not yet shown: the bay-scheduled model applies the receptance of the wheel's current
-    position to the whole force history (``w = w0(ξ) + C(ξ) q``), which a moving wheel
-    does not see once it travels a good part of a bay within the track's memory: at
-    160 km/h the 2V/d line (154 Hz) is outside the issue's bound. Held as an expected
-    failure until the model carries the memory of earlier positions."""
+    (524 vs 884 N). The cause, shown by the two tests below: (12.2) takes the static load's
+    deflection as quasi-static, ``w0(ξ)``, while under a load moving at 160 km/h the
+    track's 2V/d (154 Hz) response to it is 3.8 dB above the quasi-static one (the moving
+    FE track); with that one input corrected, the model's own harmonic balance is within
+    0.25 dB of the FE track. Held as a strict expected failure until the model carries the
+    moving static load's dynamics."""
     kmh, ours, ref = lines
     if kmh == 160.0:
         request.applymarker(pytest.mark.xfail(strict=True, reason=(
             "bay-scheduled model: 2V/d at 160 km/h is 4.6 dB below the moving-wheel FE "
-            "track (likely: the frozen-position receptance does not carry the memory of "
-            "earlier positions)")))
+            "track because (12.2) takes the moving static load's deflection as the "
+            "quasi-static w0(xi); its 154 Hz harmonic is 3.8 dB higher under the moving load "
+            "(docs/model.md section 12)")))
     assert abs(_db(ours[1], ref[1])) < 2.0, (kmh, abs(ours[1]), abs(ref[1]))
+
+
+def _scheduled_harmonic_balance(fits, p, speed, static_factor=None, n_harm=6, n_xi=576):
+    """Steady contact-force harmonics of the bay-scheduled model (12.2) on a smooth rail,
+    by harmonic balance: a second way to what the FMU and the harness step in time.
+
+    With the Hertz law linearised (``k_H`` at Q) and the rigid wheel, (12.2) is a linear
+    periodic system whose state equation does not depend on ξ; with
+    ``F = Q + Σ F_k e^{ikΩt}`` (Ω = 2πV/d, ξ = Vt/d) its steady state is
+
+        (1/k_H − 1/(M k²Ω²)) F_k + Σ_{n≠0} α_{k−n}(nΩ) F_n = −w0_k,   0 < |k| ≤ n_harm,
+
+    ``α_m(ω)`` the m-th Fourier coefficient over the bay of the frozen receptance
+    ``C(ξ)(iω − A)⁻¹B`` and ``w0_k`` that of ``w0(ξ)`` (midpoint rule on ``n_xi``
+    positions). ``static_factor`` ``{m: complex}`` multiplies ``w0_m`` (and its conjugate
+    ``w0_{−m}``). Returns complex (n_harm,): peak-amplitude phasors of harmonics 1…n_harm,
+    the convention of ``moving_wheel_reference.harmonics``.
+    """
+    Om = 2 * np.pi * speed / p.d
+    ks = [k for k in range(-n_harm, n_harm + 1) if k != 0]
+    xi = (np.arange(n_xi) + 0.5) / n_xi
+    R = fits.receptance(np.array(ks) * Om / (2 * np.pi), xi)  # (n_xi, 2 n_harm)
+    E = {m: np.exp(-2j * np.pi * m * xi) for m in range(-2 * n_harm, 2 * n_harm + 1)}
+    alpha = np.array([[np.mean(R[:, j] * E[k - n]) for j, n in enumerate(ks)] for k in ks])
+    w0 = fits.static_deflection(xi)
+    w0k = np.array([np.mean(w0 * E[k]) for k in ks])
+    for m, c in (static_factor or {}).items():
+        w0k[ks.index(m)] *= c
+        w0k[ks.index(-m)] *= np.conj(c)
+    k_H = 1.5 * p.contact_constant ** (2 / 3) * p.load ** (1 / 3)
+    wheel = 1 / (p.wheel_mass * (np.array(ks) * Om) ** 2)
+    Fk = np.linalg.solve(np.diag(1 / k_H - wheel) + alpha, -w0k)
+    return np.array([2 * Fk[ks.index(k)] for k in range(1, n_harm + 1)])
+
+
+def test_the_rolled_lines_are_the_scheduled_models_harmonic_balance(lines, viscous_bay_fmu):
+    """The FMU + harness's lines at V/d and 2V/d against the harmonic balance of the same
+    model (12.2): the time stepping, the hermite coupling with its ξ-dependent constants
+    and the FMU's blend add nothing to the model's own steady state, so the 2V/d
+    discrepancy above is the model's, not the stepping's. Measured: see the assert."""
+    kmh, ours, _ = lines
+    p, fits, _ = viscous_bay_fmu
+    hb = _scheduled_harmonic_balance(fits, p, kmh / 3.6)[:2]
+    err = np.abs(ours / hb - 1)
+    assert np.all(err < 5e-3), (kmh, np.abs(ours), np.abs(hb), err)
+
+
+def test_the_quasi_static_load_is_what_the_model_misses(lines, viscous_bay_fmu):
+    """The cause of the 2V/d discrepancy. The FE track under a constant force moving at V
+    (``moving_load_lines``; the method checked against the periodic moving Green's function
+    in test_moving_wheel_reference) gives the rail's harmonics under the moving static
+    load; the model takes them quasi-static (its ``w0(ξ)``, the FE statics' V → 0 limit
+    ``static``). Measured ratio moving/static: 80 km/h +0.26 dB (V/d), −0.36 dB (2V/d);
+    160 km/h −0.19 dB, +3.80 dB. Putting that ratio on the model's ``w0_m`` (m = 1, 2) in its
+    harmonic balance: 160 km/h −0.13 dB (V/d, 2394 vs 2430 N), −0.22 dB (2V/d, 862 vs
+    884 N) from the FE wheel; 80 km/h +0.19 dB, +1.20 dB (203 vs 177 N: what is left at
+    80 km/h has another cause, within the issue's must)."""
+    kmh, _, ref = lines
+    p, fits, _ = viscous_bay_fmu
+    sup, rail = _supports(p)
+    ml = moving_load_lines(rail, p.d, sup, load=p.load, speed=kmh / 3.6)
+    ratio = ml["moving"] / ml["static"]
+    hb = _scheduled_harmonic_balance(fits, p, kmh / 3.6, {1: ratio[0], 2: ratio[1]})[:2]
+    db = 20 * np.log10(np.abs(hb / ref))
+    tol = [0.6, 0.6] if kmh == 160.0 else [0.6, 2.0]
+    assert np.all(np.abs(db) < tol), (kmh, np.abs(hb), np.abs(ref), db,
+                                      20 * np.log10(np.abs(ratio)))
+    if kmh == 160.0:  # the moving static load's 2V/d response is well above the quasi-static
+        assert 20 * np.log10(abs(ratio[1])) > 2.5, ratio

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .plots import _caption, _grid, new_figure, pad_style, save, style
+from .plots import _caption, _grid, freq_axis, new_figure, pad_style, save, style
 
 __all__ = ["N_SETTLE", "N_ANALYSE", "SPEEDS_KMH", "passing_lines", "rolling_figures"]
 
@@ -86,7 +86,7 @@ def rolling_figures(p, out, beam="timoshenko", pads=("soft", "medium", "stiff"),
                 ax.plot(r["frequency"], r["amplitude"], label=pad, ms=3, lw=0.8,
                         **pad_style(pad))
             ax.set_yscale("log")
-            ax.set_xscale("log")
+            freq_axis(ax)
             ax.set_ylabel("line amplitude, N")
             V = kmh / 3.6
             ax.set_title(f"{kmh:g} km/h: V/d = {V / p.d:.1f} Hz", fontsize=7)

@@ -116,6 +116,10 @@ def test_the_readme_figures_lines_against_a_direct_integration(fits, params, fmu
     got = np.array(r["amplitude"][:3])
     assert want.min() > 100
     assert np.abs(got / want - 1).max() < 1e-3, (got, want)
+    from pathlib import Path
+    from railtrack.outputs import is_railtrack_png
+    png = Path(__file__).resolve().parents[1] / "docs" / "rolling_smooth.png"
+    assert is_railtrack_png(png) and png.stat().st_size < 200_000  # the README's copy
 
 
 def test_no_line_without_sleepers(fits, params, fmu):

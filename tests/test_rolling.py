@@ -102,7 +102,8 @@ def test_smooth_rail_passing_lines_against_a_direct_integration(fits, params, fm
 def test_the_readme_figures_lines_against_a_direct_integration(fits, params, fmu):
     """``railtrack figures --rolling``'s numbers (``plots_rolling.passing_lines``: its step,
     window and FFT) on the closed-form fits at 160 km/h against the direct integration's
-    lines over the same window. Measured: see the assert."""
+    lines over the same window. Measured: 8.1e-5, 1.2e-5, 1.2e-4 at V/d, 2V/d, 3V/d (the
+    step 1e-4 s, 135 per bay). Mutation caught: the lines read one FFT bin low."""
     pytest.importorskip("matplotlib")
     from railtrack.plots_rolling import N_ANALYSE, N_SETTLE, passing_lines
     r = passing_lines(params, fits, "medium", V160, fmu)

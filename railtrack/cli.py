@@ -818,6 +818,8 @@ def cmd_figures(args):
     psd, rdoc = _psd(args, p)
     if args.rolling:  # the README figure of the rolling wheel (docs/rolling.md)
         require(not args.discrete, "--rolling and --discrete are separate runs; give one")
+        from .extras import need
+        need("fmpy", "figures --rolling")
         from .plots_rolling import rolling_figures
         written = rolling_figures(p, args.out, progress=log, fmt=args.format)
         return emit(args, {"out": str(args.out), "files": [str(w) for w in written]},

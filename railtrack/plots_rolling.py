@@ -94,8 +94,8 @@ def rolling_figures(p, out, beam="timoshenko", pads=("soft", "medium", "stiff"),
         axes[0].legend(loc="upper right")
         axes[-1].set_xlabel("frequency (k V/d), Hz")
         _caption(fig, f"Contact force on a smooth rail, wheel rolling over discrete "
-                 f"supports ({beam.capitalize()} rail, d = {p.d:g} m, {p.load / 1e3:g} kN, bay FMUs, "
-                 f"causal damping): the sleeper-passing lines k V/d")
+                 f"supports ({beam.capitalize()} rail, d = {p.d:g} m, {p.load / 1e3:g} kN, "
+                 f"bay FMUs, causal damping): the sleeper-passing lines k V/d")
         written.append(save(fig, out / f"rolling_smooth.{fmt}", dpi or README_DPI))
     doc = {"beam": beam, "bay": p.d, "load": p.load, "speeds_kmh": list(speeds_kmh),
            "settle_bays": N_SETTLE, "analysed_bays": N_ANALYSE, "fmu": str(path),

@@ -86,6 +86,7 @@ def test_smooth_rail_passing_lines_against_a_direct_integration(fits, params, fm
     finally:
         trk.close()
     assert not run.meta["contact_lost"]
+    assert "quasi-static" in run.meta["static_load_model"]  # the output names its limit
     F = run.contact_force[-m:]
     t = run.time[-m:]
     ref = _direct(fits, params, V, run.time[-1], t)

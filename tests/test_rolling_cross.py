@@ -118,7 +118,7 @@ def _scheduled_harmonic_balance(fits, p, speed, static_factor=None, n_harm=6, n_
     periodic system whose state equation does not depend on ξ; with
     ``F = Q + Σ F_k e^{ikΩt}`` (Ω = 2πV/d, ξ = Vt/d) its steady state is
 
-        (1/k_H − 1/(M k²Ω²)) F_k + Σ_{n≠0} α_{k−n}(nΩ) F_n = −w0_k,   0 < |k| ≤ n_harm,
+        (1/k_H − 1/(M k²Ω²)) F_k + Σ_{n≠0} α_{k−n}(nΩ) F_n = −w0_k,  0 < |k| ≤ n_harm,
 
     ``α_m(ω)`` the m-th Fourier coefficient over the bay of the frozen receptance
     ``C(ξ)(iω − A)⁻¹B`` and ``w0_k`` that of ``w0(ξ)`` (midpoint rule on ``n_xi``

@@ -37,7 +37,8 @@ from ..errors import ParameterError, RailtrackError, positive, require
 from ..track.hertz import contact_stiffness
 from .cosim import CUBIC_INPUTS, TrackFMU, simulate
 
-__all__ = ["NoRoughness", "F_TOP", "CHECK_POSITIONS", "passing_frequency", "rolling_step",
+__all__ = ["NoRoughness", "F_TOP", "CHECK_POSITIONS", "STATIC_LOAD_NOTE",
+           "passing_frequency", "rolling_step",
            "floquet_step_multipliers", "RollingTrackFMU", "simulate_rolling"]
 
 F_TOP = 2500.0
@@ -45,6 +46,13 @@ F_TOP = 2500.0
 CHECK_POSITIONS = (0.0, 0.125, 0.25, 0.375, 0.5)
 """Bay positions ξ at which the frozen track's step error is checked."""
 ROLLING_INPUTS = CUBIC_INPUTS + ("wheel_position", "wheel_speed")
+STATIC_LOAD_NOTE = (
+    "the static load's deflection under the moving wheel is taken quasi-static, w0(xi) "
+    "(docs/model.md section 12); against a moving-wheel FE track (medium pad, Timoshenko) "
+    "the smooth-rail lines are within 0.14 dB at V/d (80, 160 km/h) and +1.3 dB at 2V/d "
+    "at 80 km/h, but 4.6 dB low at 2V/d at 160 km/h")
+"""What the rolling model leaves out, in every rolling run's output
+(``static_load_model``; the numbers: tests/test_rolling_cross.py)."""
 HERMITE_TABLE = 128
 """Bay positions per bay at which the hermite scheme's sensitivities are identified."""
 
@@ -274,7 +282,7 @@ def simulate_rolling(track, params, fits, roughness, duration, speed, step=None,
                    output_interval, tolerance, guard=False, load=load)
     run.meta.update({k: v for k, v in info.items() if k != "tolerance"})
     run.meta.update({"speed": speed, "bay": fits.bay, "support": "discrete",
-                     "track_reference_position": 0.0})
+                     "track_reference_position": 0.0, "static_load_model": STATIC_LOAD_NOTE})
     if info:
         run.meta["tolerance"] = info["tolerance"]
     return run

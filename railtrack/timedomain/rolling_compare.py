@@ -25,7 +25,8 @@ from ..frequency.spectra import QUANTITIES, band_levels, band_ratio_db, nominal_
     third_octave_bands
 from .compare import window_band_rms
 from .excitation import random_roughness
-from .rolling import F_TOP, NoRoughness, RollingTrackFMU, rolling_step, simulate_rolling
+from .rolling import F_TOP, STATIC_LOAD_NOTE, NoRoughness, RollingTrackFMU, rolling_step, \
+    simulate_rolling
 
 __all__ = ["compare_rolling", "bay_averaged_reference", "F_LOW"]
 
@@ -109,7 +110,7 @@ def compare_rolling(params, fits, fmu_path, pad="medium", beam="euler-bernoulli"
            "levels": {k: {q: v.tolist() for q, v in band_levels(d).items()}
                       for k, d in (("time_domain", total), ("parametric", parametric),
                                    ("roughness_part", rough_part))},
-           "passing_frequency": f_pass,
+           "passing_frequency": f_pass, "static_load_model": STATIC_LOAD_NOTE,
            "passing_harmonics_in_bands": [k * f_pass for k in range(1, int(upper[-1] // f_pass)
                                                                     + 1)],
            "window": window, "window_bays": n_bays, "settle": settle, "step": h,

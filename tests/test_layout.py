@@ -16,7 +16,7 @@ PKG = ROOT / "railtrack"
 # lowest first; the shared utilities sit below everything, the user-facing modules on top
 UTILITIES = {"errors", "units", "outputs", "resources", "extras"}
 LAYERS = ["track", "frequency", "statespace", "fmu", "timedomain"]
-TOP = {"study", "plots", "plots_bogie", "plots_discrete", "cli", "__init__"}
+TOP = {"study", "plots", "plots_bogie", "plots_discrete", "plots_rolling", "cli", "__init__"}
 MAX_LINES = 700
 """Size limit of a module (lines; the rule is "past ~600 lines split along seams")."""
 OVER_THE_LIMIT = set()

@@ -86,6 +86,7 @@ def test_smooth_rail_passing_lines_against_a_direct_integration(fits, params, fm
     finally:
         trk.close()
     assert not run.meta["contact_lost"]
+    assert "quasi-static" in run.meta["static_load_model"]  # the output names its limit
     F = run.contact_force[-m:]
     t = run.time[-m:]
     ref = _direct(fits, params, V, run.time[-1], t)
@@ -97,6 +98,30 @@ def test_smooth_rail_passing_lines_against_a_direct_integration(fits, params, fm
     assert np.abs(got / want - 1).max() < 1e-3, (got, want)  # measured 1.2e-4
     err = np.abs(F - ref).max() / np.abs(ref - params.load).max()
     assert err < 1e-3, err
+
+
+def test_the_readme_figures_lines_against_a_direct_integration(fits, params, fmu):
+    """``railtrack figures --rolling``'s numbers (``plots_rolling.passing_lines``: its step,
+    window and FFT) on the closed-form fits at 160 km/h against the direct integration's
+    lines over the same window. Measured: 8.1e-5, 1.2e-5, 1.2e-4 at V/d, 2V/d, 3V/d (the
+    step 1e-4 s, 135 per bay). Mutation caught: the lines read one FFT bin low."""
+    pytest.importorskip("matplotlib")
+    from railtrack.plots_rolling import N_ANALYSE, N_SETTLE, passing_lines
+    r = passing_lines(params, fits, "medium", V160, fmu)
+    h, spb = r["step"], r["steps_per_bay"]
+    period = fits.bay / V160
+    assert abs(spb * h - period) < 1e-12 * period
+    assert r["frequency"][0] == pytest.approx(1 / period, rel=1e-12)
+    t = (N_SETTLE * spb + np.arange(N_ANALYSE * spb)) * h
+    ref = _direct(fits, params, V160, t[-1], t)
+    want = _lines(ref, h, 1 / period)
+    got = np.array(r["amplitude"][:3])
+    assert want.min() > 100
+    assert np.abs(got / want - 1).max() < 1e-3, (got, want)
+    from pathlib import Path
+    from railtrack.outputs import is_railtrack_png
+    png = Path(__file__).resolve().parents[1] / "docs" / "rolling_smooth.png"
+    assert is_railtrack_png(png) and png.stat().st_size < 200_000  # the README's copy
 
 
 def test_no_line_without_sleepers(fits, params, fmu):

@@ -228,6 +228,10 @@ def build_parser():
     c.add_argument("--discrete", action="store_true", help="instead: the figures and table "
                    "of the track models (discrete supports, Timoshenko rail, decay rates) "
                    "shown in the README")
+    c.add_argument("--rolling", action="store_true", help="instead: the contact force's "
+                   "spectrum on a smooth rail, wheel rolling over discrete supports, the "
+                   "three pads at 80 and 160 km/h (Timoshenko bay FMUs; needs fmpy), shown "
+                   "in the README")
     c = command("build-fmu", cmd_build_fmu, "Build RailTrack.fmu (PythonFMU), "
                 "RailTrackNative.fmu (C, FMI 2.0) and RailTrackNative3.fmu (C, FMI 3.0).",
                 needs=("fmpy", "pythonfmu"))

@@ -6,6 +6,7 @@ by the parser)."""
 import numpy as np
 
 from ..errors import integer, positive, require
+from ..extras import need
 from ..outputs import check_file, check_folder
 from .checks import add_missing, check_dynamic_force, profile_lines, provenance, provenance_line
 from .common import MAX_PROFILE, frequency_grid, params_of, roughness_psd, speed_of
@@ -171,6 +172,13 @@ def cmd_figures(args):
     check_folder(args.out, "--out")
     p = params_of(args)
     psd, rdoc = roughness_psd(args, p)
+    if args.rolling:  # the README figure of the rolling wheel (docs/rolling.md)
+        require(not args.discrete, "--rolling and --discrete are separate runs; give one")
+        need("fmpy", "figures --rolling")
+        from ..plots_rolling import rolling_figures
+        written = rolling_figures(p, args.out, progress=log, fmt=args.format)
+        return emit(args, {"out": str(args.out), "files": [str(w) for w in written]},
+                    "\n".join(str(w) for w in written))
     if args.discrete:  # the README figures of the track models (docs/model.md section 13)
         from ..plots_discrete import discrete_figures
         written = discrete_figures(p, args.out, psd=psd, roughness=rdoc["name"],

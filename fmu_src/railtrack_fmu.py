@@ -17,8 +17,11 @@ fit. ``contact_force`` starts at ``static_load`` unless the host set it before
 initialisation. ``load_filter_frequency`` > 0 (Hz): load-scheduled run (MODEL.md 8): a
 critically damped filter ``F̄`` of the force at that corner, every grid model driven by
 ``F − F̄``, output ``w0(F̄) + Σ λ_i(F̄) y_i``; a filtered load beyond the served range clamps
-the weights to the end model (warning logged once). Multi-port FMUs (N >= 2 wheels) serve
-the parameter set's load only.
+the weights to the end model (warning logged once). Multi-port FMUs (N >= 2 wheels) built
+with the bogie's load grid (``railtrack_load_fits/bogie.json``) serve any common static
+load of its range the same way (every wheel at ``static_load``; per-wheel
+``static_deflection[j]`` from the grid's per-wheel curves); without it, the parameter set's
+load only.
 
 Over a step the force is the Taylor cubic about the step start
 ``F(t0 + τ) = F + Ḟ τ + F̈ τ²/2 + F⃛ τ³/6``: ``contact_force`` and the inputs
@@ -206,7 +209,7 @@ class _Track:
 
     @classmethod
     def parallel(cls, a, b, lam, static_load, w0):
-        """The blend ``(1 - lam) a + lam b`` of two one-port models: state (x_a, x_b),
+        """The blend ``(1 - lam) a + lam b`` of two N-port models: state (x_a, x_b),
         modal data from each part's own eigendecomposition (the parts' poles nearly
         coincide: one eigendecomposition of the whole could mix them)."""
         n, m = a.order, b.order
@@ -219,8 +222,9 @@ class _Track:
         new = cls.__new__(cls)
         new.pad = a.pad
         new._setup(A, np.vstack([a.B, b.B]), np.hstack([(1 - lam) * a.C, lam * b.C]),
-                   np.concatenate([a._lam, b._lam]), V, Vinv, np.array([float(w0)]),
-                   float(static_load), a.band, n + m, a.damping, np.zeros(1))
+                   np.concatenate([a._lam, b._lam]), V, Vinv,
+                   np.atleast_1d(np.asarray(w0, dtype=float)), float(static_load), a.band,
+                   n + m, a.damping, a.positions)
         return new
 
     def hold(self, h):
@@ -266,14 +270,22 @@ class _LoadGrid:
 
     def __init__(self, doc):
         grid = doc["grid"]
+        self.pad = str(doc.get("pad"))
         self.loads = [float(g["load"]) for g in grid]
         self.origins = [float(o) for o in doc["origins"]]
-        self.w0 = [float(g["static_deflection"]) for g in grid]
-        self.slope = [float(g["static_compliance"]) for g in grid]
+        # per port (a bogie's grid: lists over the wheels, every wheel at the grid load)
+        self.w0s = [[float(w) for w in np.atleast_1d(g["static_deflection"])] for g in grid]
+        self.slopes = [[float(c) for c in np.atleast_1d(g["static_compliance"])] for g in grid]
+        self.n_ports = len(self.w0s[0])
+        self.positions = [float(x) for x in doc.get("positions", [0.0] * self.n_ports)]
+        self.w0, self.slope = [w[0] for w in self.w0s], [c[0] for c in self.slopes]
         self.load_min, self.load_max = float(doc["load_min"]), float(doc["load_max"])
         self.band, self.damping = [float(b) for b in doc["band"]], str(doc["damping"])
-        values = self.loads + self.origins + self.w0 + self.slope + [self.load_min,
-                                                                      self.load_max]
+        values = (self.loads + self.origins + sum(self.w0s, []) + sum(self.slopes, [])
+                  + [self.load_min, self.load_max])
+        if (any(len(w) != self.n_ports for w in self.w0s + self.slopes)
+                or len(self.positions) != self.n_ports):
+            raise ValueError("the load grid's per-wheel lists differ in length")
         if (len(self.loads) < 2 or len(self.origins) != len(self.loads) - 1
                 or not all(math.isfinite(v) for v in values)
                 or any(b <= a for a, b in zip(self.loads, self.loads[1:]))):
@@ -290,6 +302,7 @@ class _LoadGrid:
             self._models[i] = _Track({"A": g["A"], "B": g["B"], "C": g["C"],
                                       "static_load": g["load"],
                                       "static_deflection": g["static_deflection"],
+                                      "positions": self.positions,
                                       "band": self.band, "order": len(g["A"]),
                                       "damping": self.damping})
         return self._models[i]
@@ -311,15 +324,16 @@ class _LoadGrid:
         h = loads[j + 1] - loads[j]
         return j, h, (F - loads[j]) / h
 
-    def static_deflection(self, F):
-        """``w0(F)`` (m): cubic Hermite through the grid's ``w0`` with the exact slopes;
-        linear outside the grid."""
+    def static_deflection(self, F, p=0):
+        """``w0(F)`` (m) of port ``p``: cubic Hermite through the grid's ``w0`` with the
+        exact slopes; linear outside the grid."""
+        w, m = ((self.w0, self.slope) if p == 0 else
+                ([x[p] for x in self.w0s], [x[p] for x in self.slopes]))
         if F < self.loads[0]:
-            return self.w0[0] + self.slope[0] * (F - self.loads[0])
+            return w[0] + m[0] * (F - self.loads[0])
         if F > self.loads[-1]:
-            return self.w0[-1] + self.slope[-1] * (F - self.loads[-1])
+            return w[-1] + m[-1] * (F - self.loads[-1])
         j, h, t = self._interval(F)
-        w, m = self.w0, self.slope
         return ((2 * t ** 3 - 3 * t ** 2 + 1) * w[j] + (t ** 3 - 2 * t ** 2 + t) * h * m[j]
                 + (3 * t ** 2 - 2 * t ** 3) * w[j + 1] + (t ** 3 - t ** 2) * h * m[j + 1])
 
@@ -340,12 +354,12 @@ class _LoadGrid:
         if F in self._blends:
             return self._blends[F]
         j, lam = self.weights(F)
-        w0 = self.static_deflection(F)
+        w0 = np.array([self.static_deflection(F, p) for p in range(self.n_ports)])
         if lam == 0.0 or lam == 1.0:
             base = self.model(j + int(lam))
             track = base.__class__.__new__(base.__class__)
             track.__dict__.update(base.__dict__)
-            track.w0, track.w00, track.static_load = np.array([w0]), float(w0), float(F)
+            track.w0, track.w00, track.static_load = w0, float(w0[0]), float(F)
         else:
             track = _Track.parallel(self.model(j), self.model(j + 1), lam, F, w0)
         if len(self._blends) >= BLEND_CACHE:
@@ -504,14 +518,18 @@ class RailTrack(Fmi2Slave):
         self._tracks, self._grids, self._load_error = {}, {}, None
         # a multi-port FMU carries one MIMO fit (bogie.json, N >= 2 ports, one pad)
         bogie = (folder / FIT_FOLDER / BOGIE_FIT).exists()
-        names = ([f"{FIT_FOLDER}/{BOGIE_FIT}"] if bogie else
+        # and, built from a stored bogie load grid, that grid (any common static load)
+        names = ([f"{FIT_FOLDER}/{BOGIE_FIT}"]
+                 + ([f"{LOAD_FIT_FOLDER}/{BOGIE_FIT}"]
+                    if (folder / LOAD_FIT_FOLDER / BOGIE_FIT).exists() else []) if bogie else
                  [f"{FIT_FOLDER}/{p}.json" for p in PADS]
                  + [f"{LOAD_FIT_FOLDER}/{p}.json" for p in PADS])
         for name in names:  # a bad resource must not raise here: instantiation would be fatal
             try:
                 pad = Path(name).stem
                 if name.startswith(LOAD_FIT_FOLDER):
-                    self._grids[pad] = _shared_model(folder / name, _LoadGrid)
+                    grid = _shared_model(folder / name, _LoadGrid)
+                    self._grids[grid.pad if bogie else pad] = grid
                 else:
                     track = _shared_model(folder / name, _Track)
                     self._tracks[track.pad or pad if bogie else pad] = track
@@ -596,7 +614,14 @@ class RailTrack(Fmi2Slave):
         if not math.isfinite(F):
             return f"static_load must be finite, got {F!r}"
         sched = None
-        if self.n_ports > 1:
+        if self.n_ports > 1 and self.pad in self._grids:  # any common load of the grid
+            grid = self._grids[self.pad]
+            if not grid.load_min <= F <= grid.load_max:
+                return (f"static_load = {F!r} N is outside the range this multi-port FMU "
+                        f"serves: allowed {grid.load_min:.6g} to {grid.load_max:.6g} N "
+                        f"(every wheel at it)")
+            track = grid.track(F)
+        elif self.n_ports > 1:
             track = self._tracks[self.pad]
             if not math.isclose(F, track.static_load, rel_tol=1e-9):
                 return (f"static_load = {F!r} N, but this multi-port FMU serves "

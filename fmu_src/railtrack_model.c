@@ -73,7 +73,8 @@ static int blend(const rt_pad *pad, double F, double *lam)
 }
 
 /* w0(F) of port p and (slope != NULL) dw0/dF: cubic Hermite through the grid's w0 with the
- * slopes dw0/dF, linear outside (railtrack.loadfits.LoadFits.static_deflection) */
+ * slopes dw0/dF, linear outside (railtrack.loadfits.LoadFits.static_deflection; several
+ * wheels: every wheel at F, railtrack.statespace.bogieloadfits) */
 static double static_curve(const rt_pad *pad, double F, int p, double *slope)
 {
     const rt_fit *g = &RT_FITS[pad->first];
@@ -85,8 +86,8 @@ static double static_curve(const rt_pad *pad, double F, int p, double *slope)
         if (F < g[0].static_load || F > g[n - 1].static_load) {
             const rt_fit *e = F < g[0].static_load ? &g[0] : &g[n - 1];
             if (slope)
-                *slope = e->static_compliance;
-            return e->static_deflection[p] + e->static_compliance * (F - e->static_load);
+                *slope = e->static_compliance[p];
+            return e->static_deflection[p] + e->static_compliance[p] * (F - e->static_load);
         }
         j = interval(pad, F);
         a = g[j].static_load;
@@ -94,9 +95,9 @@ static double static_curve(const rt_pad *pad, double F, int p, double *slope)
         t = (F - a) / h;
         if (slope)
             *slope = ((6.0 * t * t - 6.0 * t) * g[j].static_deflection[p]
-                      + (3.0 * t * t - 4.0 * t + 1.0) * h * g[j].static_compliance
+                      + (3.0 * t * t - 4.0 * t + 1.0) * h * g[j].static_compliance[p]
                       + (6.0 * t - 6.0 * t * t) * g[j + 1].static_deflection[p]
-                      + (3.0 * t * t - 2.0 * t) * h * g[j + 1].static_compliance) / h;
+                      + (3.0 * t * t - 2.0 * t) * h * g[j + 1].static_compliance[p]) / h;
         if (t == 0.0)
             return g[j].static_deflection[p];     /* a grid load: its w0 exactly */
         if (t == 1.0)
@@ -104,9 +105,9 @@ static double static_curve(const rt_pad *pad, double F, int p, double *slope)
         t2 = t * t;
         t3 = t2 * t;
         return (2.0 * t3 - 3.0 * t2 + 1.0) * g[j].static_deflection[p]
-            + (t3 - 2.0 * t2 + t) * h * g[j].static_compliance
+            + (t3 - 2.0 * t2 + t) * h * g[j].static_compliance[p]
             + (3.0 * t2 - 2.0 * t3) * g[j + 1].static_deflection[p]
-            + (t3 - t2) * h * g[j + 1].static_compliance;
+            + (t3 - t2) * h * g[j + 1].static_compliance[p];
     }
 #endif
     (void)F;
@@ -358,6 +359,37 @@ int rt_select(rt_instance *m)
 
 /* ---- exact step coefficients ---------------------------------------------------------- */
 
+/* phi_1 .. phi_RT_SER of z into ph[0 .. RT_SER-1], from phi_1..phi_4 (phis): beyond, the
+ * forward recurrence phi_{j+1} = (phi_j - 1/j!) / z where |z| >= j + 1 (stable there), else
+ * the series sum_i z^i / (i + j + 1)! (its terms fall by |z| / (i + j + 2) < 1) */
+static void phi_series(cplx z, const cplx phi[4], cplx ph[RT_SER])
+{
+    double r = hypot(z.re, z.im), inv_fact = 1.0 / 24.0;   /* 1/j! for j = 4 */
+    for (int j = 0; j < 4 && j < RT_SER; j++)
+        ph[j] = phi[j];
+    for (int j = 4; j < RT_SER; j++) {   /* ph[j] = phi_{j+1}; inv_fact = 1/j! */
+        if (r >= (double)(j + 1)) {
+            cplx t = ph[j - 1];
+            t.re -= inv_fact;
+            ph[j] = cdiv(t, z);
+        } else {
+            cplx p = {0.0, 0.0}, term;
+            double f = inv_fact / (double)(j + 1);   /* 1/(j+1)! */
+            term.re = f;
+            term.im = 0.0;
+            for (int i = 0; i < 60; i++) {
+                p.re += term.re;
+                p.im += term.im;
+                term = cmul(term, z);
+                term.re /= (double)(i + j + 2);
+                term.im /= (double)(i + j + 2);
+            }
+            ph[j] = p;
+        }
+        inv_fact /= (double)(j + 1);
+    }
+}
+
 /* Re(mu h) below which e^{mu h} (< 1e-304) is 0 to double precision */
 #define RT_DECAYED (-700.0)
 
@@ -386,6 +418,8 @@ static const rt_coeffs *coeffs(rt_instance *m, double h)
                 if (m->scheduled) {   /* the filter has settled too: F - Fm is 0 */
                     for (int j = 0; j < 4; j++)
                         c->G[k][p][j][0] = c->G[k][p][j][1] = 0.0;
+                    for (int j = 0; j < RT_SER; j++)
+                        c->S[k][j][0] = c->S[k][j][1] = 0.0;
                     continue;
                 }
                 cplx beta = {b->B1[p], b->two ? b->B2[p] : 0.0};
@@ -411,6 +445,15 @@ static const rt_coeffs *coeffs(rt_instance *m, double h)
         c->E[k][1] = ez.im;
         if (m->scheduled) {
             cplx zn = {(b->a + wc) * h, -b->b * h}, en;   /* nu = mu + wc */
+            cplx beta = {b->B1[0], b->two ? b->B2[0] : 0.0}, ph[RT_SER];
+            double hk = h;
+            phi_series(z, phi, ph);
+            for (int j = 0; j < RT_SER; j++) {   /* Taylor terms of F - Fm: phi of mu h */
+                cplx g = cmul(beta, ph[j]);
+                c->S[k][j][0] = g.re * hk;
+                c->S[k][j][1] = g.im * hk;
+                hk *= h;
+            }
             phis(zn, &en, phi);
         }
         for (int p = 0; p < RT_NP; p++) {
@@ -472,12 +515,6 @@ static int check_step(rt_instance *m, double t, double h)
                            suffix, p + 1, m->d.u[k][p]);
                 return RT_DISCARD;
             }
-    if (m->scheduled && (m->d.u[1][0] != 0.0 || m->d.u[2][0] != 0.0 || m->d.u[3][0] != 0.0)) {
-        rt_log(m, RT_DISCARD, "logStatusDiscard",
-               "doStep refused: with load_filter_frequency > 0 the force is held over the "
-               "step: contact_force_rate, _rate2, _rate3 must be 0");
-        return RT_DISCARD;
-    }
     return RT_OK;
 }
 
@@ -509,18 +546,75 @@ static void sched_outputs(rt_instance *m)
         + lam * (pad->count > 1 ? v[1] + m->CB[j + 1][0][0] * u : 0.0);
 }
 
+static void sched_end(rt_instance *m, double h);
+
+/* the scheduled step under a force cubic by the Taylor series of e = F - Fm (wc h small) */
+static int sched_series(rt_instance *m, const rt_coeffs *c, double h)
+{
+    const double wc = m->wc;
+    double u[RT_SER], f[RT_SER + 1], e[RT_SER], fm = 0.0, dfm = 0.0, hm = 1.0;
+    for (int j = 0; j < RT_SER; j++)
+        u[j] = j < 4 ? m->d.u[j][0] : 0.0;
+    f[0] = m->d.xf[0];
+    f[1] = m->d.xf[1];
+    for (int j = 0; j + 2 <= RT_SER; j++)
+        f[j + 2] = wc * wc * (u[j] - f[j]) - 2.0 * wc * f[j + 1];
+    for (int j = 0; j < RT_SER; j++)
+        e[j] = u[j] - f[j];
+    for (int k = 0; k < m->n_blk; k++) {
+        const rt_blk *b = &m->blk[k];
+        const int i = b->i;
+        double g1 = 0.0, g2 = 0.0;
+        for (int j = RT_SER - 1; j >= 0; j--) {   /* smallest terms first */
+            g1 += c->S[k][j][0] * e[j];
+            g2 += c->S[k][j][1] * e[j];
+        }
+        if (b->b->two) {
+            double x1 = m->d.x[i], x2 = m->d.x[i + 1];
+            m->d.x[i] = c->E[k][0] * x1 - c->E[k][1] * x2 + g1;
+            m->d.x[i + 1] = c->E[k][0] * x2 + c->E[k][1] * x1 + g2;
+        } else {
+            m->d.x[i] = c->E[k][0] * m->d.x[i] + g1;
+        }
+    }
+    for (int j = 0; j < RT_SER; j++) {   /* Fm(h), Fm'(h) by their Taylor series */
+        fm += f[j] * hm;
+        dfm += f[j + 1] * hm;
+        hm *= h / (double)(j + 1);
+    }
+    m->d.xf[0] = fm;
+    m->d.xf[1] = dfm;
+    sched_end(m, h);
+    return RT_OK;
+}
+
 static int sched_step(rt_instance *m, double h)
 {
     const rt_coeffs *c = coeffs(m, h);
     const double wc = m->wc;
-    const double F = m->d.u[0][0];
-    const double d0 = m->d.xf[0] - F, v0 = m->d.xf[1], q = v0 + wc * d0;
-    const rt_pad *pad = m->pad;
+    const double u0 = m->d.u[0][0], u1 = m->d.u[1][0], u2 = m->d.u[2][0], u3 = m->d.u[3][0];
+    const int cubic = u1 != 0.0 || u2 != 0.0 || u3 != 0.0;
+    /* e = F - Fm: the quadratic p0 + p1 s + p2 s^2 solving (D + wc)^2 e = F'' + 2 wc F'
+     * (0 for a held force), minus (d0 + q s) e^{-wc s} */
+    const double p2 = cubic ? u3 / wc : 0.0;
+    const double p1 = cubic ? (2.0 * wc * u2 - 3.0 * u3) / (wc * wc) : 0.0;
+    const double p0 = cubic ? (u2 + 2.0 * wc * u1 - 2.0 * p2 - 2.0 * wc * p1) / (wc * wc) : 0.0;
+    const double d0 = m->d.xf[0] - u0 + p0, v0 = m->d.xf[1];
+    const double q = v0 - u1 + p1 + wc * d0;
+    const double F1 = u0 + h * (u1 + h * (0.5 * u2 + h * u3 / 6.0));   /* F, F' at the end */
+    const double dF1 = u1 + h * (u2 + 0.5 * h * u3);
+    double xf0 = m->d.xf[0], xf1 = v0;
+    if (cubic && wc * h < RT_SER_WCH)
+        return sched_series(m, c, h);
     for (int k = 0; k < m->n_blk; k++) {
         const rt_blk *e = &m->blk[k];
         const int i = e->i;
-        const double g1 = c->G[k][0][0][0] * d0 + c->G[k][0][1][0] * q;
-        const double g2 = c->G[k][0][0][1] * d0 + c->G[k][0][1][1] * q;
+        double g1 = c->G[k][0][0][0] * d0 + c->G[k][0][1][0] * q;
+        double g2 = c->G[k][0][0][1] * d0 + c->G[k][0][1][1] * q;
+        if (cubic) {
+            g1 -= c->S[k][0][0] * p0 + c->S[k][1][0] * p1 + c->S[k][2][0] * 2.0 * p2;
+            g2 -= c->S[k][0][1] * p0 + c->S[k][1][1] * p1 + c->S[k][2][1] * 2.0 * p2;
+        }
         if (e->b->two) {
             double x1 = m->d.x[i], x2 = m->d.x[i + 1];
             m->d.x[i] = c->E[k][0] * x1 - c->E[k][1] * x2 - g1;
@@ -529,10 +623,29 @@ static int sched_step(rt_instance *m, double h)
             m->d.x[i] = c->E[k][0] * m->d.x[i] - g1;
         }
     }
-    /* the filter: d = Fm - F decays as (d0 + q s) e^{-wc s} */
-    m->d.xf[0] = c->ef == 0.0 ? F : F + (d0 + q * h) * c->ef;   /* q h may overflow */
-    m->d.xf[1] = c->ef == 0.0 ? 0.0 : (v0 - wc * q * h) * c->ef;
+    /* the filter: Fm = F - e, Fm' = F' - e' at the end */
+    if (c->ef == 0.0) {   /* q h may overflow */
+        xf0 = F1 - (p0 + h * (p1 + h * p2));
+        xf1 = dF1 - (p1 + 2.0 * h * p2);
+    } else {
+        xf0 = F1 - (p0 + h * (p1 + h * p2)) + (d0 + q * h) * c->ef;
+        xf1 = dF1 - (p1 + 2.0 * h * p2) + (q - wc * (d0 + q * h)) * c->ef;
+    }
+    m->d.xf[0] = xf0;
+    m->d.xf[1] = xf1;
+    sched_end(m, h);
+    return RT_OK;
+}
+
+/* outputs at the end of a scheduled step (their direct term: the force there) and the
+ * out-of-range warning */
+static void sched_end(rt_instance *m, double h)
+{
+    const rt_pad *pad = m->pad;
+    const double u0 = m->d.u[0][0], u1 = m->d.u[1][0], u2 = m->d.u[2][0], u3 = m->d.u[3][0];
+    m->d.u[0][0] = u0 + h * (u1 + h * (0.5 * u2 + h * u3 / 6.0));
     sched_outputs(m);
+    m->d.u[0][0] = u0;
     if (!m->d.warned && (m->d.xf[0] < pad->load_min || m->d.xf[0] > pad->load_max)) {
         m->d.warned = 1;
         rt_log(m, RT_WARNING, "logStatusWarning",
@@ -540,7 +653,6 @@ static int sched_step(rt_instance *m, double h)
                "'%s' serves (%.6g to %.6g N): the blend stays at the end fit (warned once)",
                m->d.xf[0], m->d.time + h, pad->pad, pad->load_min, pad->load_max);
     }
-    return RT_OK;
 }
 
 int rt_do_step(rt_instance *m, double t, double h)

@@ -22,6 +22,12 @@
  * With F held over a step, F - Fm = -(d0 + q s) e^{-wc s} (d0 = Fm(0) - F, q = Fm'(0) + wc d0),
  * so a block steps in closed form again:
  *     z(h) = e^{mu h} z(0) - beta e^{-wc h} (d0 h phi_1(nu h) + q h^2 phi_2(nu h)),  nu = mu + wc.
+ * Under a force cubic (the rate inputs) e = F - Fm is an entire function: with wc h < 0.25 its
+ * Taylor series e = sum_m e_m s^m/m! (e_m = F^(m)(0) - Fm^(m)(0), Fm's by the filter's
+ * recurrence Fm_{m+2} = wc^2 (F_m - Fm_m) - 2 wc Fm_{m+1}) gives
+ *     z(h) = e^{mu h} z(0) + beta sum_m e_m h^{m+1} phi_{m+1}(mu h)   (18 terms);
+ * above it the quadratic particular solution of (D + wc)^2 e = F'' + 2 wc F' plus the
+ * transient (d0' + q' s) e^{-wc s} in closed form (which cancel badly for small wc h).
  *
  * C99, no global mutable state, no allocation and no I/O in the stepping path: messages
  * reach the host only through the logger callback of the interface.
@@ -71,6 +77,9 @@ enum { RT_OK = 0, RT_WARNING = 1, RT_DISCARD = 2, RT_ERROR = 3 };
 enum { RT_INSTANTIATED = 0, RT_INIT_MODE = 1, RT_RUNNING = 2, RT_TERMINATED = 3 };
 
 #define RT_CACHE 4      /* step sizes whose coefficients are kept */
+#define RT_SER 18       /* scheduled cubic steps: Taylor terms of F - Fm (wc h < RT_SER_WCH) */
+#define RT_SER_WCH 0.25 /* (2 wc h)^18 / 18! < 1e-20; above it the closed form, whose
+                         * quadratic and transient then cancel by (wc h)^-3 < 64 at most */
 #define RT_PAD_LEN 32
 #define RT_MSG_LEN 400
 #define RT_MODELS (RT_MAX_GRID > 2 ? RT_MAX_GRID : 2)   /* active fits at most */
@@ -84,6 +93,9 @@ typedef struct {
      * terms beta e^{-wc h} h^{k+1} phi_{k+1}(nu h) of the filter's deviation */
     double G[RT_NB_ALL][RT_NP][4][2];
     double ef;                         /* scheduled: e^{-wc h} */
+    /* scheduled, one port: beta h^{m+1} phi_{m+1}(mu h), m = 0..RT_SER-1: the response to
+     * the Taylor terms of F - Fm under a force cubic */
+    double S[RT_NB_ALL][RT_SER][2];
 } rt_coeffs;
 
 /* everything an FMU state holds (plain data: copied and serialised as it is) */

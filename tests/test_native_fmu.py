@@ -607,7 +607,8 @@ def test_fit_header_carries_the_fit_numbers_exactly(params, fmus):
                 assert float(B2) == B[i + 1] and float(C2) == C[i + 1]
                 seen[i:i + 2, i:i + 2] = True
         assert np.all(A[~seen] == 0.0) and seen.diagonal().all()
-        w0, comp = re.search(r"\{" + num + r"\}, " + num + ", " + num, body).groups()[:2]
+        # static_deflection and static_compliance are per-port arrays (one port here)
+        w0, comp = re.search(r"\{" + num + r"\}, \{" + num + r"\}, " + num, body).groups()[:2]
         assert float(w0) == doc["static_deflection"] and float(comp) == doc["static_compliance"]
     assert seen_nominal == set(PADS)
 

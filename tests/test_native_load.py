@@ -375,17 +375,65 @@ def test_scheduled_state_get_set_and_serialise(unzipped, kind):
     s.close()
 
 
+def scheduled_cubic_reference(fits, f_filter, load, U, h):
+    """Second method for the load-scheduled step under force cubics: per grid model the
+    matrix exponential of (filter, model, polynomial input) over each step, written here
+    (the C FMU steps each modal block in closed form with the quadratic particular solution
+    of the filter's deviation). ``U`` (n, 4): Taylor coefficients of the total force per
+    step. Returns w (m) at the step ends."""
+    wc = 2 * np.pi * f_filter
+    Af = np.array([[0.0, 1.0], [-wc ** 2, -2 * wc]])
+    maps = []
+    for m in fits.models:
+        k = m.order
+        M = np.zeros((6 + k, 6 + k))
+        M[:2, :2] = Af
+        M[1, 2 + k] = wc ** 2  # the filter is driven by F
+        M[2:2 + k, 0] = -m.B
+        M[2:2 + k, 1] = 0.0
+        M[2:2 + k, 2:2 + k] = m.A
+        M[2:2 + k, 2 + k] = m.B  # and every grid model by F - Fm
+        M[2 + k:5 + k, 3 + k:6 + k] = np.eye(3)
+        maps.append(expm(M * h))
+    xf = np.array([load, 0.0])
+    xs = [np.zeros(m.order) for m in fits.models]
+    w = []
+    for u in U:
+        for i, (m, E) in enumerate(zip(fits.models, maps)):
+            k = m.order
+            z = E @ np.concatenate([xf, xs[i], u])
+            xs[i] = z[2:2 + k]
+            xf_new = z[:2]
+        xf = xf_new
+        j, lam = fits.weights(min(max(xf[0], fits.loads[0]), fits.loads[-1]))
+        dyn = (1 - lam) * fits.models[j].C @ xs[j] + lam * fits.models[j + 1].C @ xs[j + 1]
+        w.append(float(fits.static_deflection(xf[0]) + dyn))
+    return np.array(w)
+
+
 @pytest.mark.parametrize("kind", ["native", "native3"])
-def test_scheduled_refuses_rates(unzipped, capfd, kind):
-    s = Slave(unzipped, kind, "medium", logging=True, start={"load_filter_frequency": 2.0})
-    s.set("contact_force_rate", 1e3)
-    s.set("contact_force", 1e5)
-    with pytest.raises(Exception, match="status 2"):
-        s.fmu.doStep(0.0, 1e-4)
-    assert "contact_force_rate, _rate2, _rate3 must be 0" in "".join(capfd.readouterr())
-    s.set("contact_force_rate", 0.0)
-    assert s.step(1e5, 1e-4)[0] > 0
+def test_scheduled_with_rate_inputs_is_the_exact_step_of_the_cubic(unzipped, lfits, kind):
+    """load_filter_frequency > 0 with contact_force_rate, _rate2, _rate3 (the hermite
+    coupling's inputs): a slow ramp plus random dynamic cubics per step against the
+    augmented matrix exponential of the whole scheduled system."""
+    rng = np.random.default_rng(5)
+    h, n, f_c = 2e-4, 600, 2.0
+    t0 = h * np.arange(n)
+    U = np.zeros((n, 4))
+    U[:, 0] = 60e3 - 2e6 * t0 * h * 50 + rng.normal(0, 3e3, n)  # down 12 kN over the run
+    U[:, 1] = -1e4 + rng.normal(0, 3e3 / h, n)
+    U[:, 2] = rng.normal(0, 3e3 / h ** 2, n)
+    U[:, 3] = rng.normal(0, 3e3 / h ** 3, n)
+    s = Slave(unzipped, kind, "medium", start={"load_filter_frequency": f_c,
+                                                "static_load": 60e3})
+    w = np.array([s.step(u[0], h, rates=u[1:])[0] for u in U])
     s.close()
+    ref = scheduled_cubic_reference(lfits["medium"], f_c, 60e3, U, h)
+    err = np.max(np.abs(w - ref)) / np.max(np.abs(ref - ref[0]))
+    print(f"{kind}: scheduled with rates vs expm reference {err:.2e} of the change of w")
+    # measured 2.3e-14 (the Taylor series of F - Fm; the closed form with the quadratic
+    # particular solution, cancelling by its 1/wc^3 terms, gave 2.3e-7 here)
+    assert err <= 1e-12
 
 
 @pytest.mark.skipif(not shutil.which("valgrind"), reason="valgrind not installed (.ci/run "

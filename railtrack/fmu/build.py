@@ -27,6 +27,7 @@ from xml.etree import ElementTree as ET
 from ..errors import RailtrackError
 from ..extras import need
 from ..statespace.fits import bogie_layout, load_bogie_fit, load_fit
+from ..statespace.bogieloadfits import bogie_load_fits_path, read_bogie_load_fits
 from ..statespace.loadfits import read_load_fits
 from .native import default_experiment_xml, documentation, served_range
 from .pyexport import build_export_library, export_choice
@@ -115,9 +116,13 @@ def fit_documents(params, positions=None):
 
 def load_fit_documents(params, positions=None):
     """The load-fits documents of the pads (``models/load_fits``, staleness checked) for a
-    one-wheel FMU; None for several wheels (their FMUs serve the parameter set's load)."""
+    one-wheel FMU; for several wheels the layout's bogie load fits
+    (``models/load_fits/bogie_<layout>.json``, every wheel at a common load) when stored,
+    else None (the FMU serves the parameter set's load only, from the stored MIMO fit)."""
     if positions is not None and len(positions) > 1:
-        return None
+        if not bogie_load_fits_path(params, positions).exists():
+            return None
+        return [read_bogie_load_fits(params, positions)]
     return [read_load_fits(params, pad) for pad in PAD_NAMES]
 
 
@@ -128,7 +133,7 @@ def compact_load_fits(doc):
     keep = ("pad", "load_min", "load_max", "static_load", "transition_loads", "origins",
             "blend", "static_curve", "band", "damping", "parameter_digest", "fit_digest",
             "parameter_set", "units")
-    out = {k: doc[k] for k in keep}
+    out = {k: doc[k] for k in keep + tuple(k for k in ("positions", "n_wheels") if k in doc)}
     out["grid"] = [{k: g[k] for k in _GRID_KEYS} for g in doc["grid"]]
     return out
 
@@ -152,7 +157,7 @@ def build_fmu(out=DEFAULT_OUT, params_path=None, positions=None, export=None):
 
     params = load_parameters(params_path)
     docs = fit_documents(params, positions)
-    # one wheel: the load grids (any static load); several: the parameter set's load only
+    # the load grids (any static load; several wheels: a common one, when stored)
     full_load_docs = load_fit_documents(params, positions)
     load_docs = [compact_load_fits(d) for d in full_load_docs or ()]
     load_range = served_range(load_docs) if load_docs else (params.load, params.load)
@@ -166,6 +171,12 @@ def build_fmu(out=DEFAULT_OUT, params_path=None, positions=None, export=None):
         source = ENTRY_SOURCE
         if len(docs) == 1:
             (fits / "bogie.json").write_text(json.dumps(docs[0]))
+            if load_docs:  # the bogie's load grid beside its fit
+                grids = tmp / "railtrack_load_fits"
+                grids.mkdir()
+                (grids / "bogie.json").write_text(json.dumps(load_docs[0],
+                                                             separators=(",", ":")))
+                project_files.append(grids)
             # PythonFMU instantiates the slave with the script's folder as resources:
             # beside the fit, the slave declares its N ports
             source = tmp / ENTRY_SOURCE.name

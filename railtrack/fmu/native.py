@@ -213,10 +213,11 @@ def pad_sets(docs, load_fits=None):
     """The fits per pad the native FMU serves: a list of ``{pad, nominal, load_min, load_max,
     origins, fits}`` (``fits``: fit-document-like dicts, one per grid load, increasing).
 
-    ``load_fits`` (one wheel): the load-fits documents (``models/load_fits``,
-    :mod:`railtrack.statespace.loadfits`): every grid load, served on ``[load_min, load_max]`` by the
-    blend of neighbours. Without them every document of ``docs`` is a pad served at its
-    ``static_load`` only (the multi-port FMUs).
+    ``load_fits``: the load-fits documents (``models/load_fits``,
+    :mod:`railtrack.statespace.loadfits`; several wheels: the one bogie document of
+    :mod:`railtrack.statespace.bogieloadfits`, every wheel at the common load): every grid
+    load, served on ``[load_min, load_max]`` by the blend of neighbours. Without them every
+    document of ``docs`` is a pad served at its ``static_load`` only.
     """
     if not load_fits:
         return [{"pad": d["pad"], "nominal": float(d["static_load"]),
@@ -229,6 +230,7 @@ def pad_sets(docs, load_fits=None):
                  "D": g.get("D", 0.0), "order": g["order"],
                  "static_deflection": g["static_deflection"],
                  "static_compliance": g["static_compliance"],
+                 **({"positions": lf["positions"]} if "positions" in lf else {}),
                  "parameter_digest": lf.get("parameter_digest", "")} for g in lf["grid"]]
         sets.append({"pad": lf["pad"], "nominal": float(lf["static_load"]),
                      "load_min": float(lf["load_min"]), "load_max": float(lf["load_max"]),
@@ -264,8 +266,6 @@ def fit_header(docs, guid2, guid3, load_fits=None):
         raise RailtrackError("no fits to build the native FMU from")
     blocks = [modal_blocks(d) for d in flat]
     N = n_ports(flat)
-    if N > 1 and len(flat) != len(sets):
-        raise RailtrackError("load-grid fits are for one wheel only")
     nx, nx_all = state_counts(sets)
     nb = max(len(b) for b in blocks)
     nb_all, k = 0, 0
@@ -297,7 +297,7 @@ def fit_header(docs, guid2, guid3, load_fits=None):
         " * blend coordinate of the interval to the next grid load (0 for the last) */",
         "typedef struct {",
         "    const char *pad, *damping;",
-        "    double static_load, static_deflection[RT_NP], static_compliance, origin,",
+        "    double static_load, static_deflection[RT_NP], static_compliance[RT_NP], origin,",
         "        position[RT_NP], band_low, band_high;",
         "    int order, n_blocks;",
         "    rt_block blocks[RT_MAX_BLOCKS];",
@@ -328,7 +328,8 @@ def fit_header(docs, guid2, guid3, load_fits=None):
             pos = np.asarray(d.get("positions", [0.0] * N), dtype=float)
             lines.append(f"    {{{_cstr(d['pad'])}, {_cstr(d['damping'])}, "
                          f"{_c(d['static_load'])}, {_arr(w0)}, "
-                         f"{_c(d.get('static_compliance', 0.0))}, {_c(origins[i])}, "
+                         f"{_arr(np.broadcast_to(d.get('static_compliance', 0.0), (N,)))}, "
+                         f"{_c(origins[i])}, "
                          f"{_arr(pos)}, {_c(d['band'][0])}, {_c(d['band'][1])}, "
                          f"{int(d['order'])}, {len(bl)}, {{")
             for b in bl:
@@ -383,6 +384,10 @@ def model_description(version, docs, guid, source_files, load_fits=None):
         desc += (f" Any static_load from {lo:g} to {hi:g} N: the positive blend of the fits "
                  "at the two neighbouring grid loads; load_filter_frequency > 0: "
                  "load-scheduled co-simulation (the static curve under slow load changes).")
+    elif lo < hi:
+        desc += (f" {n_ports(docs)} wheels: any static_load from {lo:g} to {hi:g} N, every "
+                 "wheel at it: the positive blend of the MIMO fits at the two neighbouring "
+                 "grid loads.")
     else:
         desc += f" static_load {lo:g} N only (min = max)."
     digest = docs[0].get("parameter_digest")
@@ -612,8 +617,8 @@ def build_native(out, docs, src_dir, version="2.0", cross=True, load_fits=None):
     """Build the native FMU for FMI ``version`` into folder ``out``; returns its path.
 
     ``docs`` are the fit documents, ``src_dir`` the folder with the C sources; ``load_fits``
-    (one wheel) the load-fits documents of the pads, which then replace ``docs``: the FMU
-    serves every load of their range (:func:`pad_sets`). The archive is
+    the load-fits documents of the pads (several wheels: the bogie's), which then replace
+    ``docs``: the FMU serves every load of their range (:func:`pad_sets`). The archive is
     assembled in a temporary folder and moved into place only when complete.
     """
     src_dir = Path(src_dir)

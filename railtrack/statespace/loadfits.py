@@ -241,9 +241,10 @@ class LoadFits:
         n, m = a.order, b.order
         A = np.zeros((n + m, n + m))
         A[:n, :n], A[n:, n:] = a.A, b.A
-        return StateSpace(A, np.concatenate([a.B, b.B]),
-                          np.concatenate([(1 - lam) * a.C, lam * b.C]),
-                          (1 - lam) * a.D + lam * b.D)
+        # states along B's first and C's last axis: one wheel and a bogie's matrix alike
+        return type(a)(A, np.concatenate([a.B, b.B]),
+                       np.concatenate([(1 - lam) * a.C, lam * b.C], axis=-1),
+                       (1 - lam) * a.D + lam * b.D)
 
     def static_deflection(self, F):
         """``w0(F)`` (m), vectorised; linear extension outside the grid."""
@@ -385,6 +386,11 @@ def dense_check(params, pad, fits, loads=None):
         rec["passivity_margin"].append(chk.margin)
         rec["stable"].append(bool(np.all(m.poles.real < 0)))
         rec["order"].append(m.order)
+    return summarise_check(rec)
+
+
+def summarise_check(rec):
+    """A dense-check record (lists per load) with its extremes added (one wheel or a bogie)."""
     rec.update({"n_loads": len(rec["load"]),
                 "worst_rel_error_6_700": max(rec["max_rel_error_6_700"]),
                 "worst_static_rel_error": max(rec["static_rel_error"]),

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg import eigvals
 
-from ..errors import require
+from ..errors import ConvergenceError, require
 from .siso import StateSpace, _basis, _model, _ri, _split, _stable
 
 __all__ = ["MatrixStateSpace", "vector_fit_common", "vector_fit_matrix", "MatrixPassivity",
@@ -277,13 +277,20 @@ class MatrixFit:
 
 
 def fit_receptance_matrix(receptance_fn, band=(1.0, 5000.0), target_core=0.005,
-                          target_band=0.02, max_pairs=40, core_weight=4.0, n_samples=500):
+                          target_band=0.02, max_pairs=40, core_weight=4.0, n_samples=500,
+                          passive_tries=0, enforced_core=None):
     """Fit ``receptance_fn(f) -> α`` (m/N, shape (n, N, N)) with the fewest common poles
     meeting the targets (errors relative to the largest entry per frequency, measured on
     a grid twice as dense as the fitting grid; static matrix within 0.5 %), as
     :func:`railtrack.statespace.siso.fit_receptance` does for one wheel. Stable by
     construction; passivity is checked exactly and, where it fails, enforced
     (:func:`enforce_matrix_passivity`, on the fitting samples and weights).
+
+    ``passive_tries``: when the first fit meeting the targets is not passive, enforce it
+    and accept it if it still meets them (``enforced_core`` for the 6–700 Hz error, default
+    ``target_core``), else try up to that many higher orders the same way, before the
+    first one is enforced whatever it costs (under a light bogie the violations lie above
+    5 kHz, outside the band, and enforcing the order-22 fit took 0.2 % to 0.9 %).
     """
     f_fit = np.geomspace(band[0], band[1], n_samples)
     f_eval = np.geomspace(band[0], band[1], 2 * n_samples + 1)
@@ -295,7 +302,8 @@ def fit_receptance_matrix(receptance_fn, band=(1.0, 5000.0), target_core=0.005,
     w[0] *= 10
     core = (f_eval >= 6) & (f_eval <= 700)
     scale = np.abs(a_eval).max(axis=(1, 2))
-    best = None
+    best = first = None
+    tries = 0
     for n_pairs in range(3, max_pairs + 1):
         model = vector_fit_matrix(2j * np.pi * f_all, a_all, n_pairs, w)
         if np.any(model.poles.real >= 0):
@@ -306,9 +314,30 @@ def fit_receptance_matrix(receptance_fn, band=(1.0, 5000.0), target_core=0.005,
         if best is None or errs[0] < best[2][0]:
             best = (model, n_pairs, errs)
         if errs[0] <= target_core and errs[1] <= target_band and errs[2] <= 0.005:
-            break
+            first = first or (model, n_pairs, errs)
+            if not passive_tries:
+                break
+            chk = matrix_passivity(model)
+            if chk.passive:  # meets the targets and is passive as fitted
+                return MatrixFit(model, tuple(band), n_pairs, *errs, chk)
+            try:  # enforced: accepted when it still meets the targets (core: enforced_core)
+                fixed = enforce_matrix_passivity(model, 2j * np.pi * f_all, w)
+            except ConvergenceError:
+                fixed = None
+            if fixed is not None:
+                rel = np.abs(fixed.freqresp(f_eval) - a_eval).max(axis=(1, 2)) / scale
+                static = (np.abs(fixed.freqresp([1e-3])[0] - a_all[0]).max()
+                          / np.abs(a_all[0]).max())
+                fe = (float(rel[core].max()), float(rel.max()), float(static))
+                if (fe[0] <= (enforced_core or target_core) and fe[1] <= target_band
+                        and fe[2] <= 0.005):
+                    return MatrixFit(fixed, tuple(band), n_pairs, *fe, matrix_passivity(fixed),
+                                     enforced=True)
+            tries += 1
+            if tries > passive_tries:
+                break
     require(best is not None, f"receptance matrix fit: no stable fit up to {max_pairs} pairs")
-    model, n_pairs, errs = best
+    model, n_pairs, errs = first or best
     chk = matrix_passivity(model)
     if chk.passive:
         return MatrixFit(model, tuple(band), n_pairs, *errs, chk)
@@ -332,7 +361,6 @@ def enforce_matrix_passivity(ss, s, weights, max_iter=30, f_max=1e5):
     """
     from scipy.optimize import minimize
 
-    from ..errors import ConvergenceError
     A, B, C0 = ss.A, ss.B, ss.C
     n, N = A.shape[0], B.shape[1]
     eye = np.eye(n)

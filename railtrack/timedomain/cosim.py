@@ -331,10 +331,12 @@ class TrackFMU:
     ``to_equilibrium`` use the FMU state (fmi2GetFMUstate/fmi2SetFMUstate). ``static_load``
     (N): set before initialisation (default: the FMU's start value, the parameter set's
     load); an FMU that does not serve it is refused with its published range.
+    ``load_filter_frequency`` (Hz, one wheel): > 0 runs the FMU's load-following model
+    (:mod:`railtrack.timedomain.loadprofile`); None or 0: the fixed-load model.
     """
 
     def __init__(self, path, pad="medium", instance_name="track", start_time=0.0,
-                 static_load=None):
+                 static_load=None, load_filter_frequency=None):
         from fmpy import extract
         from fmpy.fmi2 import FMU2Slave
         md = _fmi2_cosimulation(path)
@@ -351,10 +353,12 @@ class TrackFMU:
                 beyond = (f"the FMU {path} serves static_load {lo:.6g} to {hi:.6g} N with "
                           f"every pad (each pad up to its own limit), not {static_load:.6g} N "
                           f"with pad {pad!r}")
-                if "contact_force[1]" in vr:
+                if "contact_force[1]" in vr:  # one range for every wheel
                     raise RailtrackError(f"the FMU {path} serves static_load {lo:.6g} to "
-                                         f"{hi:.6g} N, not {static_load:.6g} N (multi-port "
-                                         "FMUs serve the parameter set's load only)")
+                                         f"{hi:.6g} N, not {static_load:.6g} N" + (
+                                             " (multi-port FMUs built without the bogie's "
+                                             "load grid serve the parameter set's load only)"
+                                             if lo == hi else " (every wheel at it)"))
         # several wheels: ports "contact_force[j]", ... (N = 1 FMUs keep the plain names)
         self.n_ports = N = 1 + sum(1 for j in range(2, len(vr) + 2)
                                    if f"contact_force[{j}]" in vr)
@@ -370,6 +374,10 @@ class TrackFMU:
             self._fmu.setString([vr["pad"]], [pad])
             if static_load is not None:
                 self._fmu.setReal([vr["static_load"]], [float(static_load)])
+            if load_filter_frequency:  # the load-following model (one-wheel FMUs)
+                if "load_filter_frequency" not in vr:
+                    raise RailtrackError(f"the FMU {path} has no load_filter_frequency")
+                self._fmu.setReal([vr["load_filter_frequency"]], [float(load_filter_frequency)])
             self._fmu.enterInitializationMode()
             self._fmu.exitInitializationMode()
         except Exception as exc:
@@ -576,7 +584,10 @@ def check_step(params, pad, roughness, step, scheme, tolerance=0.01, load=None):
 # --- roughness and its rate ---------------------------------------------------------------------
 
 def _rate_of(roughness):
-    """A function ``t -> r'(t)`` (m/s) for the roughness kinds railtrack makes."""
+    """A function ``t -> r'(t)`` (m/s) for the roughness kinds railtrack makes (or the
+    roughness' own ``rate``, e.g. :class:`railtrack.timedomain.loadprofile.ProfileRoughness`)."""
+    if callable(getattr(roughness, "rate", None)):
+        return roughness.rate
     if isinstance(roughness, Harmonics):
         d = Harmonics(roughness.f, roughness.amplitude * 2 * np.pi * roughness.f,
                       roughness.phase + np.pi / 2, roughness.period)

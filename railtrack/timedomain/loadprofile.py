@@ -1,0 +1,207 @@
+"""Wheel-load profiles in the co-simulation harness (issue 23 item 3).
+
+A host's vehicle model passes the track a slowly changing static wheel load ``Q(t)`` (a
+curve, braking, body pitch). Here it is given as a CSV profile (``time`` s, ``load`` N;
+linear between rows, held after the last) and reaches the coupled run exactly, without
+touching the coupling: the wheel is a rigid mass, ``M ü = Q(t) − F``, so its motion is
+``u = u_F + u_Q`` with ``u_F`` the response to ``Q(0) − F`` (what the coupling computes
+for the constant load ``Q(0)``) and ``u_Q`` the free mass under ``Q(t) − Q(0)``,
+``M u_Q'' = Q(t) − Q(0)``, ``u_Q(0) = u_Q'(0) = 0`` (closed form for the piecewise-linear
+profile). ``u_Q`` enters the contact compression ``δ0 + Δu − Δw + r`` exactly as the
+roughness does, so the run is made with the roughness ``r + u_Q`` and the columns are
+put back afterwards (``wheel_displacement`` and ``wheel_velocity`` get ``u_Q``, ``u_Q'``;
+``roughness`` is the roughness alone). ``u_Q`` grows like ``t²`` (a 70 kN drop over 8 s
+moves a 600 kg free mass by kilometres): the compression is a difference of such numbers,
+which costs about ``|u_Q| · 1e-16`` m (1e-12 m there) of it.
+
+The track follows the load when its FMU runs the load-following model
+(``load_filter_frequency`` > 0, :mod:`railtrack.statespace.scheduled`); with 0 it stays
+linearised about ``Q(0)`` (today's model) and the comparison with the static curve shows
+how far that is off.
+"""
+import csv
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ParameterError, require
+from .cosim import Run, _rate_of, simulate, top_frequency
+
+__all__ = ["LoadProfile", "read_load_profile", "load_profile", "wheel_load_motion",
+           "ProfileRoughness", "ProfileRun", "simulate_with_profile"]
+
+
+@dataclass(frozen=True)
+class LoadProfile:
+    """Static wheel load along the run: linear between the rows, held after the last."""
+
+    time: np.ndarray
+    """Times, s, shape (m,), increasing, the first 0."""
+    load: np.ndarray
+    """Loads, N, shape (m, N): one column per wheel."""
+    source: str = ""
+    """Where it came from (the CSV path)."""
+
+    @property
+    def n_wheels(self):
+        return int(self.load.shape[1])
+
+    def at(self, t, wheel=0):
+        """``Q(t)`` (N) of ``wheel`` at times ``t`` (s), vectorised."""
+        return np.interp(np.asarray(t, dtype=float), self.time, self.load[:, wheel])
+
+    def mean(self, duration, wheel=0):
+        """Time average of ``Q`` over ``[0, duration]`` (N): the load of the frequency
+        domain the run is compared with."""
+        t = np.union1d(self.time[self.time < duration], [duration])
+        q = self.at(t, wheel)
+        return float(np.trapezoid(q, t) / duration) if duration > 0 else float(q[0])
+
+
+def load_profile(time, load, source=""):
+    """A checked :class:`LoadProfile` from arrays (``load`` (m,) or (m, N))."""
+    t = np.asarray(time, dtype=float).reshape(-1)
+    q = np.asarray(load, dtype=float)
+    q = q.reshape(t.size, -1) if q.size == t.size * max(q.size // max(t.size, 1), 1) else q
+    where = f" in {source}" if source else ""
+    if t.size < 1 or q.shape[0] != t.size:
+        raise ParameterError(f"--load-profile{where}: needs rows of time and one load per wheel")
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(q))):
+        raise ParameterError(f"--load-profile{where}: times and loads must be finite numbers")
+    if t[0] != 0.0 or np.any(np.diff(t) <= 0):
+        raise ParameterError(f"--load-profile{where}: time must start at 0 s and increase "
+                             f"strictly (got {t[0]:g} s first)")
+    if np.any(q <= 0):
+        raise ParameterError(f"--load-profile{where}: loads must be > 0 N (got "
+                             f"{q.min():g} N)")
+    return LoadProfile(t, q, source)
+
+
+def read_load_profile(path, n_wheels=1):
+    """Read a CSV profile: header ``time,load`` (one wheel) or ``time,load_1,...,load_N``
+    (one column per wheel), then rows in s and N. :class:`ParameterError` naming the file
+    and the problem otherwise."""
+    path = Path(path)
+    try:
+        with path.open(newline="") as fh:
+            rows = [r for r in csv.reader(fh) if r and not r[0].lstrip().startswith("#")]
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ParameterError(f"--load-profile {path}: cannot read it ({exc})") from None
+    want = ["time", "load"] if n_wheels == 1 else ["time"] + [f"load_{j}" for j in
+                                                            range(1, n_wheels + 1)]
+    if not rows or [c.strip() for c in rows[0]] != want:
+        raise ParameterError(f"--load-profile {path}: the header must be {','.join(want)} "
+                             f"(time in s, load in N{', one column per wheel' if n_wheels > 1 else ''})")
+    try:
+        data = np.array([[float(c) for c in r] for r in rows[1:]], dtype=float)
+    except ValueError:
+        raise ParameterError(f"--load-profile {path}: every value must be a number") from None
+    if data.ndim != 2 or data.shape[1] != len(want):
+        raise ParameterError(f"--load-profile {path}: every row needs {len(want)} values")
+    return load_profile(data[:, 0], data[:, 1:], str(path))
+
+
+def wheel_load_motion(profile, mass, t, wheel=0):
+    """``(u_Q, u_Q')`` (m, m/s) at times ``t``: the free mass ``mass`` (kg) under
+    ``Q(t) − Q(0)`` from rest, exact for the piecewise-linear profile (vectorised)."""
+    t = np.asarray(t, dtype=float)
+    tk = profile.time
+    q = profile.load[:, wheel] - profile.load[0, wheel]
+    slope = np.append(np.diff(q) / np.diff(tk), 0.0) if tk.size > 1 else np.zeros(1)
+    dt = np.diff(tk)
+    # velocity and displacement at the knots (times M)
+    v = np.concatenate([[0.0], np.cumsum(q[:-1] * dt + slope[:-1] * dt ** 2 / 2)])
+    u = np.zeros(tk.size)
+    for i in range(tk.size - 1):  # knots only: a few, not the run's steps
+        u[i + 1] = u[i] + v[i] * dt[i] + q[i] * dt[i] ** 2 / 2 + slope[i] * dt[i] ** 3 / 6
+    i = np.clip(np.searchsorted(tk, t, side="right") - 1, 0, tk.size - 1)
+    tau = t - tk[i]
+    vel = v[i] + q[i] * tau + slope[i] * tau ** 2 / 2
+    disp = u[i] + v[i] * tau + q[i] * tau ** 2 / 2 + slope[i] * tau ** 3 / 6
+    return disp / mass, vel / mass
+
+
+@dataclass
+class ProfileRoughness:
+    """The roughness ``r`` seen by a run under a load profile: ``r + u_Q`` (m) and its rate
+    (the harness's ``sample`` / ``rate`` interface); ``ramp`` fades ``r`` alone in."""
+
+    roughness: object
+    profile: LoadProfile
+    mass: float
+    ramp: float = 0.0
+    top_frequency: float = field(init=False)
+
+    def __post_init__(self):
+        self.top_frequency = top_frequency(self.roughness)
+        self._rate = _rate_of(self.roughness)
+
+    def _fade(self, t):
+        if self.ramp <= 0:
+            return np.ones_like(t), np.zeros_like(t)
+        inside = t < self.ramp
+        return (np.where(inside, 0.5 * (1 - np.cos(np.pi * t / self.ramp)), 1.0),
+                np.where(inside, 0.5 * np.pi / self.ramp * np.sin(np.pi * t / self.ramp), 0.0))
+
+    def base(self, t):
+        """``(r, r')`` of the roughness alone, faded in."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        w, dw = self._fade(t)
+        r = self.roughness.sample(t)
+        return r * w, self._rate(t) * w + r * dw
+
+    def sample(self, t):
+        return self.base(t)[0] + wheel_load_motion(self.profile, self.mass, t)[0]
+
+    def rate(self, t):
+        return self.base(t)[1] + wheel_load_motion(self.profile, self.mass, t)[1]
+
+
+@dataclass
+class ProfileRun(Run):
+    """A :class:`~railtrack.timedomain.cosim.Run` under a load profile: one more column,
+    ``wheel_load`` (N), the profile's load at each row."""
+
+    wheel_load: np.ndarray = None
+
+    def columns(self):
+        return {**super().columns(), "wheel_load": self.wheel_load}
+
+
+def simulate_with_profile(track, params, roughness, profile, duration, step=None, ramp=0.0,
+                          **kwargs):
+    """:func:`railtrack.timedomain.cosim.simulate` with the static wheel load following
+    ``profile`` (one wheel). ``track`` starts in equilibrium under ``Q(0)``; ``kwargs`` as
+    for ``simulate`` (not ``load``: it is the profile's). Returns a :class:`ProfileRun`
+    whose meta adds ``load_profile`` (source, range, mean over the run)."""
+    require(profile.n_wheels == 1, f"--load-profile with {profile.n_wheels} load columns: "
+            "this run has one wheel (time,load)")
+    require("load" not in kwargs, "simulate_with_profile: the load is the profile's")
+    M = params.wheel_mass
+    Q0 = float(profile.load[0, 0])
+    wrapped = ProfileRoughness(roughness, profile, M, ramp)
+    run = simulate(track, params, wrapped, duration, step, load=Q0, ramp=0.0, **kwargs)
+    uq, vq = wheel_load_motion(profile, M, run.time)
+    meta = dict(run.meta)
+    meta["ramp"] = ramp
+    meta["load_profile"] = {
+        "source": profile.source, "load_min": float(profile.load.min()),
+        "load_max": float(profile.load.max()), "load_start": Q0,
+        "mean_load": profile.mean(run.meta["duration"]),
+        "note": "static wheel load Q(t) of the profile (linear between rows); static_load "
+                "is its start value"}
+    return ProfileRun(run.time, run.contact_force, run.wheel_displacement + uq,
+                      run.rail_displacement, run.wheel_velocity + vq, run.rail_velocity,
+                      wrapped.base(run.time)[0], run.contact_lost, run.wall_time, meta,
+                      wheel_load=profile.at(run.time))
+
+
+def static_curve_error(run, w0_of, settle=0.0):
+    """Largest ``|w(t) / w0(Q(t)) − 1|`` over the rows after ``settle`` s: the run's rail
+    displacement against the static curve ``w0_of(Q)`` (m, vectorised) along the profile."""
+    keep = run.time >= settle
+    ref = w0_of(run.wheel_load[keep])
+    return float(np.max(np.abs(run.rail_displacement[keep] / ref - 1))) if keep.any() \
+        else math.nan

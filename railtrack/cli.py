@@ -486,7 +486,9 @@ def cmd_simulate(args):
                              "the continuous foundation nothing excites the wheel")
     from .timedomain.cosim import InProcessTrack, check_step, open_track_fmu, resolve_fmu, served_load, simulate
     p = _params(args)
-    load = served_load(p, args.pad, args.load)  # before anything is built or written
+    from . import cli_loads
+    profile, f_c, start = cli_loads.load_follow(args, p)  # --load-profile, --load-filter-frequency
+    load = served_load(p, args.pad, args.load if start is None else start)
     speed = _speed(args, p)
     out = Path(args.out)
     if out.suffix != ".csv":
@@ -515,11 +517,14 @@ def cmd_simulate(args):
     with Deferred(update) as interrupt:  # Ctrl-C between steps, never inside the FMU
         track = InProcessTrack(p, args.pad, load) if args.in_process else \
             open_track_fmu(p, lambda: resolve_fmu(p, args.fmu, log), args.pad,
-                           static_load=None if args.load is None else load)
+                           static_load=None if args.load is None and start is None else load,
+                           load_filter_frequency=f_c)
         try:
-            run = simulate(track, p, rough, args.duration, args.step, args.scheme,
-                           interrupt.progress, ramp, args.output_interval, args.tolerance,
-                           load=load)
+            run = cli_loads.run_with_profile(track, p, rough, profile, args, interrupt.progress,
+                                             ramp) if profile is not None else \
+                simulate(track, p, rough, args.duration, args.step, args.scheme,
+                         interrupt.progress, ramp, args.output_interval, args.tolerance,
+                         load=load)
         finally:
             close()
             track.close()
@@ -539,6 +544,10 @@ def cmd_simulate(args):
                         "contact_lost": "0/1 (open since the previous row)",
                         "wheel_velocity": "m/s", "rail_velocity": "m/s"},
             "roughness_source": rdoc, **rmeta, **run.meta, "warnings": warnings_of(args)}
+    if f_c or profile is not None:  # the options' keys (absent: today's sidecar)
+        meta.update(cli_loads.profile_meta(profile, f_c, run))
+        if profile is not None:
+            meta["columns"]["wheel_load"] = "N, the profile's static wheel load at t"
     emit_run(args, out, cols, meta, run, info, warnings=warnings_of(args))
 
 
@@ -864,7 +873,7 @@ def _roughness_psd_options(c, what=""):
 
 
 def build_parser():
-    from . import cli_discrete, cli_spectra, cli_wheels
+    from . import cli_discrete, cli_loads, cli_spectra, cli_wheels
     from .track.damping import LAWS
     parser = _Parser(prog="railtrack", description=__doc__.split("\n")[0],
                      epilog=CONVENTIONS)
@@ -976,6 +985,7 @@ def build_parser():
                    "number of steps (default: every step; the stepping is unchanged)")
     c.add_argument("--out", required=True, help="CSV file (a FILE.json sidecar is written)")
     add_load_option(c)
+    cli_loads.add_load_follow_options(c)
     cli_wheels.add_wheel_options(c, cli_wheels.simulate)
     c.add_argument("--in-process", action="store_true",
                    help="step the fitted model in-process instead of through the FMU")

@@ -293,7 +293,7 @@ def _unpacked_digest(folder):
     return m.group(1) if m else None
 
 
-def open_track_fmu(params, resolve, pad="medium", static_load=None):
+def open_track_fmu(params, resolve, pad="medium", static_load=None, load_filter_frequency=None):
     """:class:`TrackFMU` of the FMU ``resolve()`` returns (its path; built when needed),
     checked, built and unpacked under :func:`build_lock`, then checked again: the unpacked
     FMU must carry ``params.digest`` (a run never steps another parameter set's model).
@@ -301,7 +301,8 @@ def open_track_fmu(params, resolve, pad="medium", static_load=None):
     """
     for attempt in range(2):
         with build_lock():
-            track = TrackFMU(resolve(), pad, static_load=static_load)
+            track = TrackFMU(resolve(), pad, static_load=static_load,
+                             load_filter_frequency=load_filter_frequency)
         got = track.parameter_digest
         if got is None or got == params.digest:
             return track

@@ -1,0 +1,118 @@
+"""Load profiles in the co-simulation harness and the load-following model through the
+default (hermite) coupling (issue 23 items 2-4): the 100 -> 30 kN ramp with both one-wheel
+FMU kinds against the static curve of ``railtrack equilibrium --load`` along it; the free
+mass under the profile against a numerical double integral; CSV errors.
+
+Second methods: the equilibrium of the nonlinear beam (``railtrack equilibrium --load``,
+the CLI), the trapezoidal double integral of the profile written here.
+"""
+import json
+
+import numpy as np
+import pytest
+
+from railtrack.cli import main as cli_main
+from railtrack.errors import ParameterError
+from railtrack.fmu.build import build_fmus
+from railtrack.timedomain.cosim import TrackFMU
+from railtrack.timedomain.excitation import harmonic_roughness
+from railtrack.timedomain.loadprofile import (load_profile, read_load_profile,
+                                              simulate_with_profile, wheel_load_motion)
+
+RAMP = ([0.0, 1.0, 9.0, 10.0], [100e3, 100e3, 30e3, 30e3])
+
+
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory):
+    return build_fmus(tmp_path_factory.mktemp("profile"), kinds=("python", "native"))
+
+
+def test_free_mass_under_the_profile_is_the_double_integral():
+    prof = load_profile([0.0, 0.3, 1.0, 1.2], [50e3, 80e3, 40e3, 45e3])
+    M = 600.0
+    t = np.linspace(0.0, 1.5, 150001)
+    a = (prof.at(t) - 50e3) / M
+    v = np.concatenate([[0.0], np.cumsum((a[1:] + a[:-1]) / 2 * np.diff(t))])
+    u = np.concatenate([[0.0], np.cumsum((v[1:] + v[:-1]) / 2 * np.diff(t))])
+    got_u, got_v = wheel_load_motion(prof, M, t)
+    assert np.max(np.abs(got_v - v)) <= 1e-6 * np.max(np.abs(v))
+    assert np.max(np.abs(got_u - u)) <= 1e-6 * np.max(np.abs(u))
+
+
+@pytest.mark.parametrize("text,needle", [
+    ("t,load\n0,1e5\n", "the header must be time,load"),
+    ("time,load\n0,1e5\n1,abc\n", "every value must be a number"),
+    ("time,load\n0.5,1e5\n1,9e4\n", "time must start at 0 s"),
+    ("time,load\n0,1e5\n0,9e4\n", "increase strictly"),
+    ("time,load\n0,1e5\n1,-2\n", "loads must be > 0 N"),
+])
+def test_bad_profiles_are_refused_naming_the_problem(tmp_path, text, needle):
+    path = tmp_path / "p.csv"
+    path.write_text(text)
+    with pytest.raises(ParameterError, match=needle):
+        read_load_profile(path)
+
+
+def cli_w0(F, capsys):
+    capsys.readouterr()  # what the run printed before
+    assert cli_main(["equilibrium", "--pad", "medium", "--load", repr(float(F)), "--json"]) == 0
+    return json.loads(capsys.readouterr().out)["w0"]
+
+
+@pytest.mark.parametrize("kind", ["python", "native"])
+def test_ramp_through_the_hermite_coupling_follows_the_static_curve(params, fmus, kind,
+                                                                     capsys):
+    """The issue's ramp, 100 -> 30 kN over 8 s, as the wheel's static load, through the
+    default coupling with load_filter_frequency = 2 Hz: the rail displacement within 1 % of
+    ``equilibrium --load Q(t)`` at 20 instants; with the switch off it is far off at 30 kN
+    (the model stays linearised about 100 kN)."""
+    prof = load_profile(*RAMP)
+    rough = harmonic_roughness(1e-12, 100.0)  # a smooth rail (1 pm): the load alone
+    h = 2e-4  # 1e-3 s: 1.6 % off at 39 kN (the coupling's sensitivities are the 100 kN ones)
+    runs = {}
+    for f_c in ((2.0, 0.0) if kind == "native" else (2.0,)):
+        track = TrackFMU(fmus[kind], "medium", static_load=100e3, load_filter_frequency=f_c)
+        try:
+            runs[f_c] = simulate_with_profile(track, params, rough, prof, 10.0, h,
+                                              output_interval=0.1)
+        finally:
+            track.close()
+    run = runs[2.0]
+    worst = 0.0
+    for k in range(5, run.time.size, 5):
+        ref = cli_w0(run.wheel_load[k], capsys)
+        worst = max(worst, abs(run.rail_displacement[k] / ref - 1))
+    print(f"{kind}: ramp through hermite: worst {worst:.2%} (measured 0.50 %, near the zone "
+          "transition at 33.9 kN)")
+    assert worst <= 0.01
+    if 0.0 in runs:  # the switch off: linearised about 100 kN throughout
+        off = abs(runs[0.0].rail_displacement[-1] / cli_w0(30e3, capsys) - 1)
+        print(f"fixed-load model at 30 kN: {off:.1%} off")
+        assert off >= 0.05
+    # the contact carries the wheel's load quasi-statically
+    assert abs(run.contact_force[-1] / 30e3 - 1) <= 1e-3
+
+
+def test_simulate_cli_with_a_profile_and_the_filter(tmp_path, capsys):
+    """``simulate --load-profile --load-filter-frequency``: the wheel_load column, the
+    sidecar's keys, and the run ending in equilibrium under the profile's last load
+    (``equilibrium --load``) within 0.5 %; bad combinations refused naming the option."""
+    prof = tmp_path / "p.csv"
+    prof.write_text("time,load\n0,100000\n0.05,100000\n0.25,80000\n0.4,80000\n")
+    out = tmp_path / "run.csv"
+    args = ["simulate", "--pad", "medium", "--roughness", "harmonic", "--frequency", "100",
+            "--amplitude", "1e-9", "--duration", "0.4", "--step", "2e-4", "--out", str(out),
+            "--load-profile", str(prof), "--load-filter-frequency", "2", "--fmu", "native",
+            "--output-interval", "0.01"]
+    assert cli_main(args) == 0
+    table = np.genfromtxt(out, delimiter=",", names=True)
+    side = json.loads(out.with_suffix(".json").read_text())
+    assert side["load_filter_frequency"] == 2.0 and side["load_profile"]["load_max"] == 1e5
+    assert table["wheel_load"][0] == 1e5 and table["wheel_load"][-1] == 8e4
+    ref = cli_w0(8e4, capsys)
+    assert abs(table["rail_displacement"][-1] / ref - 1) <= 5e-3
+    for extra, needle in ((["--load", "5e4"], "--load with --load-profile"),
+                          (["--load-filter-frequency", "25"], "--load-filter-frequency must be")):
+        capsys.readouterr()
+        assert cli_main(args + extra) == 2
+        assert needle in capsys.readouterr().err

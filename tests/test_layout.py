@@ -14,7 +14,7 @@ PKG = ROOT / "railtrack"
 UTILITIES = {"errors", "units", "outputs", "resources", "extras"}
 LAYERS = ["track", "frequency", "statespace", "fmu", "timedomain"]
 TOP = {"study", "plots", "plots_bogie", "plots_discrete", "cli", "cli_wheels", "cli_discrete",
-       "cli_spectra", "cli_checks", "cli_rolling", "__init__"}
+       "cli_spectra", "cli_checks", "cli_rolling", "cli_loads", "__init__"}
 
 
 def layer_of(dotted):

@@ -566,7 +566,7 @@ def documentation(docs, load_fits=None, version="2.0", kind="native", export="py
         title = f"RailTrack native FMU, FMI {version}: co-simulation and model exchange"
         via = " (or, FMI 2.0, fmi2SetRealInputDerivatives)"
         rates = "all rates 0 is a zero-order hold. Model exchange ignores the rate inputs."
-        scheduled = "co-simulation only, zero-order hold: the rate inputs must stay 0"
+        scheduled = "co-simulation only, the rate inputs as above"
         host = ""
     return (f"<html><head><meta charset='utf-8'><title>{escape(title)}</title></head><body>"
             f"<h1>{escape(title)}</h1>"

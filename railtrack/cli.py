@@ -298,6 +298,9 @@ def cmd_fit(args):
     from .resources import check_writable
     from .track.parameters import PAD_NAMES
     p = _params(args)
+    if getattr(args, "load_grid", False):
+        raise ParameterError("fit --load-grid is for several wheels (--wheels/--positions); "
+                             "one wheel's load grids are written by 'fit --all --write'")
     if not args.all and not args.pad:
         raise ParameterError("fit: give --pad soft|medium|stiff or --all")
     from .cli_discrete import check_discrete_options, fit as fit_discrete, is_discrete
@@ -487,7 +490,7 @@ def cmd_simulate(args):
     from .timedomain.cosim import InProcessTrack, check_step, open_track_fmu, resolve_fmu, served_load, simulate
     p = _params(args)
     from . import cli_loads
-    profile, f_c, start = cli_loads.load_follow(args, p)  # --load-profile, --load-filter-frequency
+    profile, f_c, start = cli_loads.load_follow(args)  # --load-profile, --load-filter-frequency
     load = served_load(p, args.pad, args.load if start is None else start)
     speed = _speed(args, p)
     out = Path(args.out)
@@ -953,6 +956,9 @@ def build_parser():
     c.add_argument("--write", action="store_true", help="refit and write models/fits/*.json "
                    "(with --all also the load-grid fits models/load_fits/*.json)")
     c.add_argument("--refit", action="store_true", help="refit now, without writing")
+    c.add_argument("--load-grid", action="store_true", help="several wheels: the bogie's "
+                   "load-grid MIMO fits models/load_fits/bogie_<layout>.json (any common "
+                   "static load in the FMUs; with --write: make them, many minutes)")
     cli_discrete.add_discrete_options(c, law=False)  # discrete: models/bay_fits/
     cli_wheels.add_wheel_options(c, cli_wheels.fit)
     c = command("simulate", cmd_simulate, "Coupled time-domain run: track FMU, rigid wheel, "

@@ -21,7 +21,7 @@ def add_load_follow_options(c):
                    "load; adds the CSV column wheel_load")
 
 
-def load_follow(args, p):
+def load_follow(args):
     """``(profile or None, filter Hz, start load or None)`` of the options, checked; refuses
     what they cannot be combined with."""
     from .timedomain.loadprofile import read_load_profile

@@ -225,6 +225,8 @@ def fit(args, x):
     require(args.pad in (None, BOGIE_PAD) and not args.all,
             f"fit with several wheels: the fit is made for pad {BOGIE_PAD} only (--pad "
             f"{BOGIE_PAD} or leave it out; no --all)")
+    if getattr(args, "load_grid", False):
+        return _fit_load_grid(args, p, x)
     if args.write:
         check_file(bogie_fit_path(p, x), "fit --write", is_fit_file, "a state-space fit")
     if args.write or args.refit:
@@ -242,6 +244,29 @@ def fit(args, x):
     emit(args, out, f"{x.size} wheels at {x.tolist()} m: order {doc['order']}, max rel error "
          f"{doc['max_rel_error_6_700'] * 100:.3f} % (6-700 Hz, of the largest entry), passive "
          f"{doc['passive']}")
+
+
+def _fit_load_grid(args, p, x):
+    """``fit --load-grid --positions ...``: the bogie's load-grid fits (``--write``: make and
+    store them; else the stored ones, checked for staleness): their summary."""
+    from .outputs import check_file
+    from .statespace.bogieloadfits import (bogie_load_fits_path, make_bogie_load_fits,
+                                           read_bogie_load_fits, write_bogie_load_fits)
+    from .statespace.loadfits import is_load_fits_file, load_fit_document
+    if args.write:
+        from .cli import log
+        check_file(bogie_load_fits_path(p, x), "fit --write", is_load_fits_file, "load fits")
+        doc = make_bogie_load_fits(p, x, progress=log)
+        log(f"wrote {write_bogie_load_fits(p, doc)}")
+    else:
+        doc = read_bogie_load_fits(p, x)
+    out = {"positions": doc["positions"], "pad": doc["pad"], "load_fits": load_fit_document(doc),
+           "unrefined_intervals": doc.get("unrefined_intervals", [])}
+    s = out["load_fits"]
+    emit(args, out, f"{x.size} wheels at {x.tolist()} m: {s['grid_loads']} grid loads "
+         f"{s['load_min']:g}-{s['load_max']:g} N, dense check at {s['dense_loads']} loads: max "
+         f"error {s['dense_max_rel_error_6_700'] * 100:.3f} % (6-700 Hz), all passive "
+         f"{s['dense_all_passive']}")
 
 
 def build_fmu(args, x):
@@ -270,6 +295,9 @@ def simulate(args, x):
         return cmd_simulate(args)
     p = _params(args)
     _single_load(args, p)
+    if getattr(args, "load_profile", None) or getattr(args, "load_filter_frequency", None):
+        raise ParameterError("--load-profile and --load-filter-frequency are for one wheel "
+                             "(the multi-port FMUs have no load-following model yet)")
     speed = _speed(args, p)
     require(not args.in_process, "--in-process is not available with several wheels; the "
             "multi-port FMU is used")

@@ -176,15 +176,19 @@ def test_several_wheels_at_another_load_are_refused(tmp_path, capsys, command):
             "set's load only (100000 N)") in err, err
 
 
-def test_an_fmu_serving_one_load_only_is_refused_with_its_range(params, tmp_path):
-    """A multi-port FMU (min = max = the parameter set's load) asked for another load."""
+def test_a_multi_port_fmu_outside_its_range_is_refused_with_it(params, tmp_path):
+    """A multi-port FMU built from the bogie's load grid serves 50 kN (issue 23) and refuses
+    a load beyond its range, naming it."""
     from railtrack.errors import RailtrackError
+    from railtrack.statespace.bogieloadfits import read_bogie_load_fits
+    hi = read_bogie_load_fits(params, [0.0, -2.5])["load_max"]
     path = build_fmu(tmp_path, params.source, positions=[0.0, -2.5])
-    with pytest.raises(RailtrackError, match=r"serves static_load 100000 to 100000 N, not "
-                                             r"50000 N \(multi-port FMUs serve the parameter "
-                                             r"set's load only\)"):
-        TrackFMU(path, "medium", static_load=LOAD)
-    assert math.isfinite(TrackFMU(path, "medium").static_load)
+    with pytest.raises(RailtrackError, match=rf"serves static_load 20000 to {hi:.6g} N, not "
+                                             rf"200000 N \(every wheel at it\)"):
+        TrackFMU(path, "medium", static_load=2e5)
+    track = TrackFMU(path, "medium", static_load=LOAD)
+    assert track.static_load == LOAD
+    track.close()
 
 
 def test_a_default_fmu_built_before_the_load_range_is_rebuilt(tmp_path, monkeypatch, params):

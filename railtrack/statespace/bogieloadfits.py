@@ -361,7 +361,7 @@ def write_bogie_load_fits(params, doc):
 def read_bogie_load_fits(params, positions):
     """Stored bogie load fits of wheels at ``positions`` (m); :class:`StaleFitError` if
     missing or stale (the rules of :func:`railtrack.statespace.fits.load_fit`)."""
-    cmd = ("'railtrack fit --write --load-grid --positions "
+    cmd = ("'railtrack fit --load-grid --write --positions "
            f"{','.join(f'{float(x):g}' for x in positions)}'")
     return _read_fit(params, bogie_load_fits_path(params, positions), cmd,
                      f" for wheels at {[float(x) for x in positions]} m")

@@ -1,0 +1,165 @@
+"""Multi-port FMUs at any common wheel load (issue 23 items 1 and 4): the bogie's load-grid
+MIMO fits against the analytical receptance matrix and the finite-difference nonlinear beam
+at dense loads, passive at every load; the three FMU kinds at 50 kN through fmpy against
+the analytical matrix; the served range and its refusals.
+
+Second methods: the finite-difference beam under N loads (``reference.py``), the exact
+matrix passivity test at every checked load, the receptance matrix of the
+piecewise-homogeneous track (``bogie_receptance``, itself checked against transfer matrices
+in ``test_multiwheel.py``).
+"""
+import numpy as np
+import pytest
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+
+from railtrack.fmu.build import build_fmus
+from railtrack.frequency.multiwheel import bogie_equilibrium_of, bogie_receptance, wheel_positions
+from railtrack.statespace.bogieloadfits import (BogieLoadFits, bogie_dense_check,
+                                                read_bogie_load_fits)
+from reference import fd_equilibrium_line
+
+X = wheel_positions(2, 2.5)  # the layout whose load grid is stored in models/load_fits
+PAD = "medium"
+
+
+@pytest.fixture(scope="module")
+def doc(params):
+    return read_bogie_load_fits(params, X)
+
+
+@pytest.fixture(scope="module")
+def fits(doc):
+    return BogieLoadFits.from_document(doc)
+
+
+def test_range_and_grid(params, doc, fits):
+    lo, hi = fits.load_range
+    assert lo == 20e3 and hi > 140e3
+    assert params.load in fits.loads  # the stored 100 kN fit is a grid model
+    # the transitions are loads where the zone layout changes
+    for t in doc["transition_loads"]:
+        below = bogie_equilibrium_of(params, PAD, X, load=t - 5.0).zone_ids
+        above = bogie_equilibrium_of(params, PAD, X, load=t + 5.0).zone_ids
+        assert below != above, t
+
+
+def test_blend_at_dense_loads_matches_the_matrix_and_is_passive(params, fits):
+    """Every 1.5 kN over the range plus loads 10 N-3 kN above each layout change (where the
+    receptance moves fastest): within 1 % of the largest entry over 6-700 Hz (the issue's
+    must; its goal 0.5 % holds at all but the loads within 1 N above the inner zones'
+    onset, 0.51 % there in the stored record), static deflections within 0.1 %, passive by
+    the exact test, stable."""
+    lo, hi = fits.load_range
+    loads = np.concatenate([np.arange(lo, hi, 1500.0), [hi],
+                            *[t + np.geomspace(10.0, 3000.0, 6) for t in fits.transitions]])
+    rec = bogie_dense_check(params, fits, np.unique(loads))
+    assert len(rec["unresolved"]) == 0
+    print(f"bogie load fits at {rec['n_loads']} loads: max error "
+          f"{rec['worst_rel_error_6_700']:.2e}, static {rec['worst_static_rel_error']:.1e}, "
+          f"min margin {rec['min_passivity_margin']:.4f}")
+    assert rec["worst_rel_error_6_700"] <= 0.01
+    assert rec["worst_static_rel_error"] <= 1e-3
+    assert rec["all_passive"] and rec["all_stable"]
+
+
+@pytest.mark.parametrize("load", [30e3, 50e3, 80e3])
+def test_static_deflection_against_the_finite_difference_beam(params, fits, load):
+    """Per-wheel w0 of the grid's static curves at common loads between grid loads against
+    the finite-difference nonlinear beam under the two loads."""
+    law = params.variant(PAD).law
+    k1, k2, k3 = law.slopes
+
+    def q(w):
+        return law.load(w), np.where(w < law.w12, k1, np.where(w < law.w23, k2, k3))
+
+    x, w = fd_equilibrium_line(q, params.EI, X, [load, load])
+    ref = np.interp(X, x, w)
+    got = fits.static_deflection(load)
+    err = np.max(np.abs(got / ref - 1))
+    print(f"{load:g} N: w0 {got} vs FD {ref}: {err:.1e}")
+    assert err <= 1e-3
+
+
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory):
+    return build_fmus(tmp_path_factory.mktemp("bogie_loads"), positions=X)
+
+
+def _slave(path, load):
+    md = read_model_description(str(path))
+    s = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)),
+                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName="bogie")
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    s.instantiate()
+    s.setupExperiment(startTime=0.0)
+    s.setReal([vr["static_load"]], [load])
+    s.enterInitializationMode()
+    s.exitInitializationMode()
+    return s, vr, md
+
+
+@pytest.mark.parametrize("kind", ["python", "native", "native3"])
+def test_every_kind_serves_the_range(fmus, fits, kind):
+    md = read_model_description(str(fmus[kind]))
+    sl = next(v for v in md.modelVariables if v.name == "static_load")
+    assert (float(sl.min), float(sl.max)) == fits.load_range
+    assert fmus[kind].stat().st_size <= 5e6
+
+
+@pytest.mark.parametrize("kind", ["python", "native"])
+def test_fmu_at_50kN_matches_the_receptance_matrix(fmus, params, kind):
+    """A bogie at 50 kN (an empty wagon's wheels: no rebuild): point and transfer receptance
+    through fmpy, one port driven harmonically, within 1 % of the largest entry of the
+    analytical matrix at 50 kN; static deflections within 0.1 % of the equilibrium."""
+    from test_multiport_fmu import _harmonic
+    load = 50e3
+    freqs = np.array([6.0, 40.0, 110.0, 300.0, 700.0])
+    eq = bogie_equilibrium_of(params, PAD, X, load=load)
+    alpha = bogie_receptance(params, PAD, freqs, X, "causal", equilibrium=eq).alpha
+    s, vr, _ = _slave(fmus[kind], load)
+    w0 = s.getReal([vr["static_deflection[1]"], vr["static_deflection[2]"]])
+    assert np.max(np.abs(np.array(w0) / eq.w0 - 1)) <= 1e-3
+    worst = 0.0
+    for i, f in enumerate(freqs):
+        for port in (0, 1):
+            s.reset()
+            s.setupExperiment(startTime=0.0)
+            s.setReal([vr["static_load"]], [load])
+            s.enterInitializationMode()
+            s.exitInitializationMode()
+            got = _harmonic(s, vr, f, port)
+            err = np.abs(got - alpha[i][:, port]) / np.abs(alpha[i]).max()
+            worst = max(worst, err.max())
+    s.terminate()
+    s.freeInstance()
+    print(f"{kind} bogie FMU at 50 kN vs the matrix: worst {worst:.2e} of the largest entry")
+    assert worst <= 0.01
+
+
+@pytest.mark.parametrize("kind", ["python", "native", "native3"])
+def test_a_load_outside_the_range_is_refused_naming_it(fmus, fits, kind, capfd):
+    from railtrack.timedomain.cosim import TrackFMU
+    from railtrack.errors import RailtrackError
+    hi = fits.load_range[1]
+    if kind == "native3":  # FMI 3.0: the model description publishes the range
+        md = read_model_description(str(fmus[kind]))
+        assert float(next(v for v in md.modelVariables if v.name == "static_load").max) == hi
+        return
+    with pytest.raises(RailtrackError, match=f"serves static_load 20000 to {hi:.6g} N, not "
+                                             f"{hi + 1e3:.6g} N"):
+        TrackFMU(fmus[kind], PAD, static_load=hi + 1e3)
+    md = read_model_description(str(fmus[kind]))
+    s = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmus[kind])),
+                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName="bogie")
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    s.instantiate(loggingOn=True)
+    s.setupExperiment(startTime=0.0)
+    s.setReal([vr["static_load"]], [hi + 1e3])
+    s.enterInitializationMode()
+    with pytest.raises(Exception, match="status"):
+        s.exitInitializationMode()
+    log = "".join(capfd.readouterr())
+    assert f"static_load = {hi + 1e3!r} N is outside" in log or \
+        f"static_load = {hi + 1e3:.17g} N is outside" in log, log
+    assert f"allowed 20000 to {hi:.6g} N" in log, log

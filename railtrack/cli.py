@@ -576,6 +576,7 @@ def emit_run(args, out, cols, meta, run, info, **extra):
 def _compare(args, out, fmu=None, plots=True):
     """Run a comparison, write its plots and JSON table into ``out``; returns (cmp, doc)."""
     from pathlib import Path
+    from . import cli_loads
     from .timedomain.compare import compare_random
     from .timedomain.cosim import served_load
     from .plots import plot_comparison, plot_time_series
@@ -599,7 +600,8 @@ def _compare(args, out, fmu=None, plots=True):
                                  args.seed, args.fmu if fmu is None else fmu,
                                  progress=interrupt.progress, scheme=args.scheme,
                                  tolerance=args.tolerance or 0.01, log=log, speed_ms=speed,
-                                 psd=psd, load=load)
+                                 psd=psd, load=load, load_filter_frequency=cli_loads.filter_of(
+                                     args))
     finally:
         close()
     if cmp.meta.get("contact_lost"):
@@ -1009,6 +1011,7 @@ def build_parser():
     _roughness_psd_options(c)
     c.add_argument("--out", help="folder for plots and the JSON table (default results)")
     add_load_option(c)
+    cli_loads.add_filter_option(c)
     cli_wheels.add_wheel_options(c, cli_wheels.compare)
     _bay_options(c, "random roughness and a smooth rail on the rolling bay FMU, bands to "
                  "2.5 kHz, the parametric part apart (compare_discrete_<pad>_<beam>.json)")

@@ -4,7 +4,8 @@ fixed-load model) and ``--load-profile FILE.csv`` (the static wheel load along t
 :mod:`railtrack.timedomain.loadprofile`)."""
 from .errors import ParameterError
 
-__all__ = ["add_load_follow_options", "load_follow", "run_with_profile", "profile_meta"]
+__all__ = ["add_load_follow_options", "add_filter_option", "filter_of", "load_follow",
+           "run_with_profile", "profile_meta"]
 
 FILTER_MAX = 20.0  # Hz: the FMUs' load_filter_frequency max
 
@@ -21,18 +22,32 @@ def add_load_follow_options(c):
                    "load; adds the CSV column wheel_load")
 
 
+def add_filter_option(c):
+    """``compare --load-filter-frequency HZ`` (the load is constant there)."""
+    c.add_argument("--load-filter-frequency", type=float, metavar="HZ",
+                   help="corner frequency of the track FMU's load filter, Hz, 0 to 20 "
+                   "(default 0: the fixed-load model; > 0: the load-following model, "
+                   "compared with the frequency domain at --load)")
+
+
+def filter_of(args):
+    """``--load-filter-frequency`` (Hz; None when not given), checked."""
+    f_c = getattr(args, "load_filter_frequency", None)
+    if f_c is not None and not 0.0 <= f_c <= FILTER_MAX:
+        raise ParameterError(f"--load-filter-frequency must be 0 to {FILTER_MAX:g} Hz, got "
+                             f"{f_c:g}")
+    return f_c
+
+
 def load_follow(args):
     """``(profile or None, filter Hz, start load or None)`` of the options, checked; refuses
     what they cannot be combined with."""
     from .timedomain.loadprofile import read_load_profile
-    f_c = getattr(args, "load_filter_frequency", None)
+    f_c = filter_of(args)
     path = getattr(args, "load_profile", None)
     if f_c is None and path is None:
         return None, 0.0, None
     f_c = 0.0 if f_c is None else float(f_c)
-    if not 0.0 <= f_c <= FILTER_MAX:
-        raise ParameterError(f"--load-filter-frequency must be 0 to {FILTER_MAX:g} Hz, got "
-                             f"{f_c:g}")
     if getattr(args, "in_process", False):
         raise ParameterError("--load-filter-frequency and --load-profile need the track FMU: "
                              "leave out --in-process")

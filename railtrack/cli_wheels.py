@@ -365,6 +365,9 @@ def compare(args, x):
     refuse_unused(args)
     p = _params(args)
     _single_load(args, p)
+    if getattr(args, "load_filter_frequency", None):
+        raise ParameterError("--load-filter-frequency is for one wheel (the multi-port FMUs "
+                             "have no load-following model yet)")
     _served_pad(args, p, x)
     speed = _speed(args, p)
     psd, rdoc = _psd(args, p, speed, (20.0, 1000.0))

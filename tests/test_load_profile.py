@@ -116,3 +116,26 @@ def test_simulate_cli_with_a_profile_and_the_filter(tmp_path, capsys):
         capsys.readouterr()
         assert cli_main(args + extra) == 2
         assert needle in capsys.readouterr().err
+
+
+def test_compare_with_the_load_filter_matches_the_spectrum_at_the_load(tmp_path, capsys, fmus):
+    """``compare --load 50e3 --load-filter-frequency 2``: the load-following model under
+    random roughness, every band within the fixed-load model's tolerance (0.42 dB,
+    tests/test_cosim.py) of ``spectrum --load 50e3 --damping causal`` (the filter passes
+    0.2 % of the force at the 44 Hz resonance; the rest sees the receptance at 50 kN)."""
+    assert cli_main(["spectrum", "--pad", "medium", "--damping", "causal", "--speed", "160",
+                     "--load", "50000", "--json"]) == 0
+    fd = json.loads(capsys.readouterr().out)
+    assert cli_main(["compare", "--pad", "medium", "--speed", "160", "--window", "2.0",
+                     "--settle", "0.5", "--step", "1e-4", "--load", "50000",
+                     "--load-filter-frequency", "2", "--fmu", str(fmus["native"]),
+                     "--out", str(tmp_path / "cmp"), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    centre, got = np.array(fd["band_centre"]), np.array(doc["band_centre"])
+    worst = 0.0
+    for q in ("contact_force_rms", "wheel_velocity_rms", "rail_velocity_rms"):
+        ref = np.interp(got, centre, fd[q])
+        worst = max(worst, float(np.abs(20 * np.log10(np.array(doc["time_domain"][q])
+                                                       / ref)).max()))
+    print(f"compare with the load filter at 50 kN: worst band {worst:.3f} dB")
+    assert worst <= 0.42

@@ -110,7 +110,7 @@ def _random_run(params, speed, window, settle, seed, psd, step, check, chosen=No
 def compare_random(params, pad="medium", speed=None, window=4.0, settle=0.5, step=1e-4,
                    seed=0, fmu_path=None, progress=None, track=None, scheme="hermite",
                    tolerance=0.01, log=None, *, speed_kmh=None, speed_ms=None, psd=None,
-                   load=None):
+                   load=None, load_filter_frequency=None):
     """Random-roughness run through the FMU and its band comparison (bands 31.5–630 Hz).
 
     ``speed_kmh`` (km/h) or ``speed_ms`` (m/s): running speed (default: the parameter
@@ -123,6 +123,8 @@ def compare_random(params, pad="medium", speed=None, window=4.0, settle=0.5, ste
     ``load`` (N): static wheel load of both domains (default: the parameter set's): the
     FMU's ``static_load``, the wheel's weight and the equilibrium the frequency domain is
     linearised at; outside the served range an error before anything is built.
+    ``load_filter_frequency`` (Hz): the FMU's load-following model (> 0), compared with the
+    frequency domain at ``load`` (its filter passes 0.2 % of the dynamic force at 44 Hz).
     """
     speed = resolve_speed(params.speed, speed_kmh, speed_ms, speed, "compare_random")
     load = served_load(params, pad, load)
@@ -134,7 +136,8 @@ def compare_random(params, pad="medium", speed=None, window=4.0, settle=0.5, ste
     own = track is None
     if own:
         track = open_track_fmu(params, lambda: resolve_fmu(params, fmu_path, log), pad,
-                               static_load=None if load == params.load else load)
+                               static_load=None if load == params.load else load,
+                               load_filter_frequency=load_filter_frequency)
     try:
         # fade in (well inside the discarded transient) so the run starts without an impact
         run = simulate(track, params, rough, settle + window, step, scheme, progress=progress,

@@ -234,10 +234,21 @@ def _fmu_table(rows):
     if local:
         states = [r for r in local if not r["name"].startswith("der(")]
         ders = [r for r in local if r["name"].startswith("der(")]
-        text += (f"\nand, local (model exchange; native FMUs only): `modal_state[1]` … "
-                 f"`modal_state[{len(states)}]` (vr {states[0]['vr']}–{states[-1]['vr']}), "
-                 f"`der(modal_state[1])` … `der(modal_state[{len(ders)}])` (vr "
-                 f"{ders[0]['vr']}–{ders[-1]['vr']}): {states[0]['description']}.\n")
+        # the states of a build without load grids first, then theirs beyond (added)
+        split = next((i for i in range(1, len(states))
+                      if states[i]["vr"] != states[i - 1]["vr"] + 1), len(states))
+
+        def span(rows, lo, hi, der):
+            name = "der(modal_state[{}])" if der else "modal_state[{}]"
+            return (f"`{name.format(lo + 1)}` … `{name.format(hi)}` (vr {rows[lo]['vr']}–"
+                    f"{rows[hi - 1]['vr']})")
+
+        parts = [span(states, 0, split, False), span(ders, 0, split, True)]
+        if split < len(states):
+            parts += [span(states, split, len(states), False),
+                      span(ders, split, len(ders), True)]
+        text += (f"\nand, local (model exchange; native FMUs only): {', '.join(parts)}: "
+                 f"{states[0]['description']}.\n")
     return text
 
 

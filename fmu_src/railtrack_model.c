@@ -888,14 +888,21 @@ int rt_get_real(rt_instance *m, unsigned vr, double *value)
     case RT_VR_BAND_HIGH: *value = f->band_high; return RT_OK;
     case RT_VR_TIME: *value = m->d.time; return RT_OK;
     default:
-        if (vr >= RT_VR_STATE0 && vr < RT_VR_DER0) {
-            *value = m->d.x[vr - RT_VR_STATE0];
-            return RT_OK;
-        }
-        if (vr >= RT_VR_DER0 && vr < RT_VR_END) {
-            double dx[RT_NX];
-            rt_derivatives(m, dx);
-            *value = dx[vr - RT_VR_DER0];
+        if (vr >= RT_VR_STATE0 && vr < RT_VR_END) {
+            /* states and derivatives of the two blocks (RT_VR_STATE0, RT_VR_STATE1) */
+            const int one = vr < RT_VR_STATE1;
+            const unsigned base = one ? RT_VR_STATE0 : RT_VR_STATE1;
+            const unsigned n = one ? RT_NX0 : RT_NX - RT_NX0, k = vr - base;
+            const int i = (int)(k % n) + (one ? 0 : RT_NX0);
+            if (k < n) {
+                *value = m->d.x[i];
+                return RT_OK;
+            }
+            {
+                double dx[RT_NX];
+                rt_derivatives(m, dx);
+                *value = dx[i];
+            }
             return RT_OK;
         }
         rt_log(m, RT_ERROR, "logStatusError", "unknown Real value reference %u", vr);

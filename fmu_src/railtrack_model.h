@@ -62,9 +62,13 @@ enum {
     RT_VR_FILTER = 13,  /* one wheel only: load_filter_frequency */
     RT_VR_TIME = RT_VR_PORTS + RT_PORT_VRS + (RT_NP == 1 ? 1 : 0),  /* FMI 3.0 independent
                                                                      * variable; unused in 2.0 */
-    RT_VR_STATE0 = RT_VR_TIME + 1,  /* model exchange: states, then their derivatives */
-    RT_VR_DER0 = RT_VR_STATE0 + RT_NX,
-    RT_VR_END = RT_VR_DER0 + RT_NX
+    /* model exchange: states 1..RT_NX0, their derivatives, then states RT_NX0+1..RT_NX and
+     * theirs (RT_NX0: the states of the build without load grids; value references kept) */
+    RT_VR_STATE0 = RT_VR_TIME + 1,
+    RT_VR_DER0 = RT_VR_STATE0 + RT_NX0,
+    RT_VR_STATE1 = RT_VR_DER0 + RT_NX0,
+    RT_VR_DER1 = RT_VR_STATE1 + (RT_NX - RT_NX0),
+    RT_VR_END = RT_VR_STATE0 + 2 * RT_NX
 };
 
 /* what a port variable is: 0..3 the force and its rates (index into rt_data.u) */

@@ -163,3 +163,40 @@ def test_a_load_outside_the_range_is_refused_naming_it(fmus, fits, kind, capfd):
     assert f"static_load = {hi + 1e3!r} N is outside" in log or \
         f"static_load = {hi + 1e3:.17g} N is outside" in log, log
     assert f"allowed 20000 to {hi:.6g} N" in log, log
+
+
+def test_model_exchange_states_keep_the_fixed_builds_value_references(fmus, params):
+    """The multi-port native FMU's model exchange at 50 kN: the first states (the stored
+    fixed fit's order) and their derivatives keep the value references of the build without
+    the load grid, the added ones follow; getReal of every state and derivative reference
+    is what SetContinuousStates / GetDerivatives see."""
+    from ctypes import c_double
+    from fmpy.fmi2 import FMU2Model
+    from railtrack.statespace.fits import load_bogie_fit
+    path = fmus["native"]
+    md = read_model_description(str(path))
+    v = {x.name: x.valueReference for x in md.modelVariables}
+    n, n0 = md.numberOfContinuousStates, load_bogie_fit(params, X)["order"]
+    assert n > n0
+    s0 = v["modal_state[1]"]
+    assert [v[f"modal_state[{i + 1}]"] for i in range(n0)] == list(range(s0, s0 + n0))
+    assert [v[f"der(modal_state[{i + 1}])"] for i in range(n0)] == list(range(s0 + n0, s0 + 2 * n0))
+    assert v[f"modal_state[{n0 + 1}]"] == s0 + 2 * n0
+    m = FMU2Model(guid=md.guid, unzipDirectory=extract(str(path)),
+                  modelIdentifier=md.modelExchange.modelIdentifier, instanceName="me")
+    m.instantiate()
+    m.setupExperiment(startTime=0.0)
+    m.setReal([v["static_load"]], [50e3])
+    m.enterInitializationMode()
+    m.exitInitializationMode()
+    m.enterContinuousTimeMode()
+    x = np.random.default_rng(1).normal(size=n) * 1e-6
+    m.setContinuousStates((c_double * n)(*x), n)
+    dx = (c_double * n)()
+    m.getDerivatives(dx, n)
+    got_x = m.getReal([v[f"modal_state[{i + 1}]"] for i in range(n)])
+    got_dx = m.getReal([v[f"der(modal_state[{i + 1}])"] for i in range(n)])
+    m.terminate()
+    m.freeInstance()
+    assert np.array_equal(got_x, x) and np.array_equal(got_dx, np.array(dx))
+    assert np.any(np.array(dx)[n0:] != 0)  # the added states are live at a non-grid load

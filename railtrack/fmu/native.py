@@ -249,6 +249,24 @@ def state_counts(sets):
     return nx, nx_all
 
 
+def legacy_states(docs, sets):
+    """Model-exchange states whose value references are those of the FMU built without load
+    grids (a multi-port FMU: its fixed fit's order; one wheel: all). The states beyond them
+    and their derivatives follow the legacy derivatives (added, never renumbered)."""
+    nx = state_counts(sets)[0]
+    if n_ports(docs) > 1 and len(sets[0]["fits"]) > 1:
+        return min(nx, int(docs[0]["order"]))
+    return nx
+
+
+def state_value_references(vr_state0, nx, nx0):
+    """``(state_vrs, der_vrs)`` of the ``nx`` modal states: the first ``nx0`` states, their
+    derivatives, then the remaining states, their derivatives."""
+    st = [vr_state0 + i if i < nx0 else vr_state0 + nx0 + i for i in range(nx)]
+    der = [vr_state0 + nx0 + i if i < nx0 else vr_state0 + nx + i for i in range(nx)]
+    return st, der
+
+
 def served_range(sets):
     """``(min, max)`` of ``static_load`` (N) that every pad serves: the largest ``load_min``
     and the smallest ``load_max`` of ``sets`` (:func:`pad_sets`, or load-fits documents)."""
@@ -283,7 +301,8 @@ def fit_header(docs, guid2, guid3, load_fits=None):
         "models/fits: do not edit. */",
         "#ifndef RAILTRACK_FITS_H", "#define RAILTRACK_FITS_H", "",
         f"#define RT_NP {N}", f"#define RT_PORT_VRS {8 * N - 6 if N > 1 else 0}",
-        f"#define RT_NX {nx}", f"#define RT_NX_ALL {max(nx, nx_all)}",
+        f"#define RT_NX {nx}", f"#define RT_NX0 {legacy_states(docs, sets)}",
+        f"#define RT_NX_ALL {max(nx, nx_all)}",
         f"#define RT_MAX_BLOCKS {nb}", f"#define RT_NB_ALL {max(nb_all, 2 * nb)}",
         f"#define RT_MAX_GRID {max_grid}", f"#define RT_N_FITS {len(flat)}",
         f"#define RT_N_PADS {len(sets)}",
@@ -374,6 +393,7 @@ def model_description(version, docs, guid, source_files, load_fits=None):
     """``modelDescription.xml`` text of the native FMU, FMI ``version`` "2.0" or "3.0"
     (``load_fits``: as :func:`fit_header`)."""
     sets = pad_sets(docs, load_fits)
+    nx0 = legacy_states(docs, sets)
     docs = [d for st in sets for d in st["fits"]]
     nx = state_counts(sets)[0]
     lo, hi = served_range(sets)
@@ -443,14 +463,15 @@ def model_description(version, docs, guid, source_files, load_fits=None):
                      "contact_force_rate", "contact_force_rate3": "contact_force_rate2"}[stem]
             attrs["derivative"] = str(next(r[0] for r in table if r[1] == lower + sep + port))
         rows.append((vr, name, typ, caus, var, initial, start, attrs, text))
-    states = [(vr_state0 + i, f"modal_state[{i + 1}]", "Real", "local", "continuous", "exact",
+    state_vrs, der_vrs = state_value_references(vr_state0, nx, nx0)
+    states = [(state_vrs[i], f"modal_state[{i + 1}]", "Real", "local", "continuous", "exact",
                0.0, {}, f"modal state {i + 1} of the fit (model exchange: the states of the "
                f"lower grid neighbour, then of the upper; 0 beyond the blend's order)")
               for i in range(nx)]
-    ders = [(vr_state0 + nx + i, f"der(modal_state[{i + 1}])", "Real", "local", "continuous",
-             "calculated", None, {"derivative": None}, f"derivative of modal state {i + 1}")
-            for i in range(nx)]
-    rows += states + ders
+    ders = [(der_vrs[i], f"der(modal_state[{i + 1}])", "Real", "local", "continuous",
+             "calculated", None, {"derivative": state_vrs[i]},
+             f"derivative of modal state {i + 1}") for i in range(nx)]
+    rows += states[:nx0] + ders[:nx0] + states[nx0:] + ders[nx0:]
     index = {r[0]: k + 1 for k, r in enumerate(rows)}
     if version == "3.0":
         rows.insert(0, (vr_time, "time", "Float64", "independent", "continuous", None, None, {},
@@ -458,8 +479,8 @@ def model_description(version, docs, guid, source_files, load_fits=None):
     body = ["  <ModelVariables>"]
     for vr, name, typ, caus, var, initial, start, attrs, text in rows:
         attrs = dict(attrs)
-        if "derivative" in attrs and attrs["derivative"] is None:
-            state_vr = vr - nx
+        if "derivative" in attrs and isinstance(attrs["derivative"], int):  # a modal state's
+            state_vr = attrs["derivative"]
             attrs["derivative"] = str(index[state_vr] if version == "2.0" else state_vr)
         common = (f'name="{escape(name)}" valueReference="{vr}" description="{escape(text)}" '
                   f'causality="{caus}" variability="{var}"')
@@ -490,8 +511,6 @@ def model_description(version, docs, guid, source_files, load_fits=None):
     force_vrs = [by_name["contact_force" + s] for s in sfx]
     out_vrs = sorted(disp_vrs + vel_vrs)
     calc_vrs = [r[0] for r in table if r[3] == "calculatedParameter"]
-    der_vrs = [vr_state0 + nx + i for i in range(nx)]
-    state_vrs = [vr_state0 + i for i in range(nx)]
     ms = ["  <ModelStructure>"]
     if version == "2.0":
         st = " ".join(str(index[v]) for v in state_vrs)

@@ -14,6 +14,9 @@ def cmd_fit(args):
     from ..resources import check_writable
     from ..track.parameters import PAD_NAMES
     p = params_of(args)
+    if getattr(args, "load_grid", False):
+        raise ParameterError("fit --load-grid is for several wheels (--wheels/--positions); "
+                             "one wheel's load grids are written by 'fit --all --write'")
     if not args.all and not args.pad:
         raise ParameterError("fit: give --pad soft|medium|stiff or --all")
     from .discrete import check_discrete_options, fit as fit_discrete, is_discrete

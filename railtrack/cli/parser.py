@@ -55,7 +55,7 @@ def _roughness_psd_options(c, what=""):
 
 
 def build_parser():
-    from . import discrete, physics, spectra, wheels
+    from . import discrete, loads, physics, spectra, wheels
     from .build import cmd_build_fmu
     from .fit import cmd_fit
     from .physics import (cmd_calibrate, cmd_calibrate_causal, cmd_characteristics,
@@ -141,6 +141,9 @@ def build_parser():
     c.add_argument("--write", action="store_true", help="refit and write models/fits/*.json "
                    "(with --all also the load-grid fits models/load_fits/*.json)")
     c.add_argument("--refit", action="store_true", help="refit now, without writing")
+    c.add_argument("--load-grid", action="store_true", help="several wheels: the bogie's "
+                   "load-grid MIMO fits models/load_fits/bogie_<layout>.json (any common "
+                   "static load in the FMUs; with --write: make them, many minutes)")
     discrete.add_discrete_options(c, law=False)  # discrete: models/bay_fits/
     wheels.add_wheel_options(c, wheels.fit)
     c = command("simulate", cmd_simulate, "Coupled time-domain run: track FMU, rigid wheel, "
@@ -173,6 +176,7 @@ def build_parser():
                    "number of steps (default: every step; the stepping is unchanged)")
     c.add_argument("--out", required=True, help="CSV file (a FILE.json sidecar is written)")
     add_load_option(c)
+    loads.add_load_follow_options(c)
     wheels.add_wheel_options(c, wheels.simulate)
     c.add_argument("--in-process", action="store_true",
                    help="step the fitted model in-process instead of through the FMU")
@@ -190,6 +194,7 @@ def build_parser():
     _roughness_psd_options(c)
     c.add_argument("--out", help="folder for plots and the JSON table (default results)")
     add_load_option(c)
+    loads.add_filter_option(c)
     wheels.add_wheel_options(c, wheels.compare)
     _bay_options(c, "random roughness and a smooth rail on the rolling bay FMU, bands to "
                  "2.5 kHz, the parametric part apart (compare_discrete_<pad>_<beam>.json)")

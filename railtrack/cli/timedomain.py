@@ -11,6 +11,7 @@ from ..outputs import (MARKER, check_file, check_folder, is_marked_json, is_rail
 from .checks import (Deferred, add_missing, check_fmu_outputs, check_rail_deflection,
                      checked_duration, provenance, provenance_line, refuse_unused, warn,
                      warnings_of)
+from . import loads
 from .common import checked_seed, params_of, progress_bar, roughness_psd, run_steps, speed_of
 from .output import emit, log
 from .runs import emit_run, ramp_of, report_chosen_step, roughness_of, simulate_out
@@ -27,7 +28,8 @@ def cmd_simulate(args):
                              "the continuous foundation nothing excites the wheel")
     from ..timedomain.cosim import InProcessTrack, check_step, open_track_fmu, resolve_fmu, served_load, simulate
     p = params_of(args)
-    load = served_load(p, args.pad, args.load)  # before anything is built or written
+    profile, f_c, start = loads.load_follow(args)  # --load-profile, --load-filter-frequency
+    load = served_load(p, args.pad, args.load if start is None else start)
     speed = speed_of(args, p)
     out = simulate_out(args)
     refuse_unused(args)
@@ -48,11 +50,14 @@ def cmd_simulate(args):
     with Deferred(update) as interrupt:  # Ctrl-C between steps, never inside the FMU
         track = InProcessTrack(p, args.pad, load) if args.in_process else \
             open_track_fmu(p, lambda: resolve_fmu(p, args.fmu, log), args.pad,
-                           static_load=None if args.load is None else load)
+                           static_load=None if args.load is None and start is None else load,
+                           load_filter_frequency=f_c)
         try:
-            run = simulate(track, p, rough, args.duration, args.step, args.scheme,
-                           interrupt.progress, ramp, args.output_interval, args.tolerance,
-                           load=load)
+            run = loads.run_with_profile(track, p, rough, profile, args, interrupt.progress,
+                                         ramp) if profile is not None else \
+                simulate(track, p, rough, args.duration, args.step, args.scheme,
+                         interrupt.progress, ramp, args.output_interval, args.tolerance,
+                         load=load)
         finally:
             close()
             track.close()
@@ -72,6 +77,10 @@ def cmd_simulate(args):
                         "contact_lost": "0/1 (open since the previous row)",
                         "wheel_velocity": "m/s", "rail_velocity": "m/s"},
             "roughness_source": rdoc, **rmeta, **run.meta, "warnings": warnings_of(args)}
+    if f_c or profile is not None:  # the options' keys (absent: today's sidecar)
+        meta.update(loads.profile_meta(profile, f_c, run))
+        if profile is not None:
+            meta["columns"]["wheel_load"] = "N, the profile's static wheel load at t"
     emit_run(args, out, cols, meta, run, info, warnings=warnings_of(args))
 
 
@@ -100,7 +109,8 @@ def _compare(args, out, fmu=None, plots=True):
                                  args.seed, args.fmu if fmu is None else fmu,
                                  progress=interrupt.progress, scheme=args.scheme,
                                  tolerance=args.tolerance or 0.01, log=log, speed_ms=speed,
-                                 psd=psd, load=load)
+                                 psd=psd, load=load,
+                                 load_filter_frequency=loads.filter_of(args))
     finally:
         close()
     if cmp.meta.get("contact_lost"):

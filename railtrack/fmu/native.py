@@ -2,7 +2,7 @@
 (FMI 3.0), each co-simulation and model exchange in one archive.
 
 The C model lives in ``fmu_src/`` (``railtrack_model.c`` and one interface file per FMI
-version). The fit numbers are not in it: :func:`fit_header` writes them into
+version). The fit numbers are not in it: :func:`railtrack.fmu.ctables.fit_header` writes them into
 ``railtrack_fits.h`` at build time (17 significant digits, so the C doubles are the JSON
 doubles): for one wheel every grid fit of ``models/load_fits`` (the FMU serves any
 ``static_load`` of the range by the blend of two neighbours, and the load-scheduled model
@@ -19,7 +19,6 @@ import subprocess
 import sys
 import uuid
 import zipfile
-from dataclasses import dataclass
 from pathlib import Path
 from xml.sax.saxutils import escape
 
@@ -27,6 +26,9 @@ import numpy as np
 
 from ..errors import RailtrackError
 from ..resources import scratch_dir
+from .ctables import (  # noqa: F401  (modal_blocks, pad_sets, ...: public here as before)
+    FILTER_MAX, fit_header, legacy_states, modal_blocks, n_ports, pad_sets, served_range,
+    state_counts, state_value_references)
 
 __all__ = ["NATIVE2_NAME", "NATIVE3_NAME", "modal_blocks", "fit_header", "build_native",
            "model_description", "C_SOURCES", "CFLAGS", "pad_sets", "state_counts",
@@ -80,20 +82,11 @@ VARIABLES = (
 FILTER_ROW = (13, "load_filter_frequency", "Real", "parameter", "fixed", "Hz",
               "corner frequency of the load filter [Hz]: 0 the fixed-load model at static_load; "
               "> 0 load-scheduled co-simulation (model exchange: 0 only)")
-FILTER_MAX = 20.0  # Hz: the max of load_filter_frequency
 VR_TIME = 14  # one wheel; several: after the port variables (port_variables)
 VR_STATE0 = 15
 PORT_FLOWS = ((0, "contact_force"), (1, "rail_displacement"), (2, "rail_velocity"),
               (10, "contact_force_rate"), (11, "contact_force_rate2"),
               (12, "contact_force_rate3"))
-
-
-def n_ports(docs):
-    """Number of ports (wheels) of the fit documents (all alike)."""
-    counts = {np.asarray(d["B"], dtype=float).reshape(len(d["A"]), -1).shape[1] for d in docs}
-    if len(counts) != 1:
-        raise RailtrackError("fits with different numbers of wheels in one native FMU")
-    return counts.pop()
 
 
 def port_variables(N):
@@ -127,216 +120,6 @@ def port_variables(N):
 UNITS = {"N": {"kg": 1, "m": 1, "s": -2}, "m": {"m": 1}, "m/s": {"m": 1, "s": -1},
          "Hz": {"s": -1}, "N/s": {"kg": 1, "m": 1, "s": -3}, "N/s2": {"kg": 1, "m": 1, "s": -4},
          "N/s3": {"kg": 1, "m": 1, "s": -5}, "s": {"s": 1}}
-
-
-@dataclass(frozen=True)
-class Block:
-    """One block of a real modal realisation: ``index`` of its first state; ``two`` for a
-    2×2 block ``[[a, b], [-b, a]]`` (poles ``a ∓ i b``, 1/s); ``B1, B2`` (1), ``C1, C2`` (m/(N s)),
-    each an array over the ports (N,)."""
-    index: int
-    two: bool
-    a: float
-    b: float
-    B1: np.ndarray
-    B2: np.ndarray
-    C1: np.ndarray
-    C2: np.ndarray
-
-
-def modal_blocks(doc):
-    """Blocks of a fit document's ``A`` (real modal form); :class:`RailtrackError` otherwise.
-
-    The native FMUs step each block in closed form, so ``A`` must be block diagonal with
-    1×1 blocks and 2×2 blocks ``[[a, b], [-b, a]]``, and ``D`` must be 0.
-    """
-    A = np.asarray(doc["A"], dtype=float)
-    n = A.shape[0]
-    B = np.asarray(doc["B"], dtype=float).reshape(n, -1)  # (n, N): one column per port
-    C = np.asarray(doc["C"], dtype=float).reshape(B.shape[1], -1).T  # (n, N)
-    if A.shape != (n, n) or C.shape != B.shape:
-        raise RailtrackError(f"fit of pad {doc.get('pad')!r}: A, B, C shapes do not match")
-    # a MIMO fit keeps the states of one pole pair N apart: bring coupled states together
-    # (a permutation of the states; the transfer matrix is unchanged)
-    order, seen = [], set()
-    for i in range(n):
-        if i not in seen:
-            mates = [j for j in np.nonzero((A[i] != 0) | (A[:, i] != 0))[0] if j != i]
-            group = [i] + [j for j in mates if j not in seen][:1]
-            order += group
-            seen.update(group)
-    A, B, C = A[np.ix_(order, order)], B[order], C[order]
-    if False:
-        raise RailtrackError(f"fit of pad {doc.get('pad')!r}: A, B, C shapes do not match")
-    if np.any(np.asarray(doc.get("D", 0.0), dtype=float) != 0.0):
-        raise RailtrackError(f"fit of pad {doc.get('pad')!r}: D must be 0 for the native FMU")
-    blocks, i, mask = [], 0, np.zeros_like(A, dtype=bool)
-    while i < n:
-        if i + 1 < n and A[i, i + 1] != 0.0:
-            a, b = A[i, i], A[i, i + 1]
-            if A[i + 1, i] != -b or A[i + 1, i + 1] != a:
-                raise RailtrackError(f"fit of pad {doc.get('pad')!r}: A is not in real modal "
-                                     f"form at rows {i}, {i + 1}")
-            blocks.append(Block(i, True, a, b, B[i], B[i + 1], C[i], C[i + 1]))
-            mask[i:i + 2, i:i + 2] = True
-            i += 2
-        else:
-            z = np.zeros(B.shape[1])
-            blocks.append(Block(i, False, A[i, i], 0.0, B[i], z, C[i], z))
-            mask[i, i] = True
-            i += 1
-    if np.any(A[~mask] != 0.0):
-        raise RailtrackError(f"fit of pad {doc.get('pad')!r}: A is not block diagonal")
-    if any(blk.a >= 0.0 for blk in blocks):
-        raise RailtrackError(f"fit of pad {doc.get('pad')!r}: a pole is not stable")
-    return blocks
-
-
-def _c(x):
-    """A C double literal that round-trips exactly."""
-    text = repr(float(x))
-    if not np.isfinite(x):
-        raise RailtrackError(f"non-finite number {x!r} in a fit")
-    return text if any(ch in text for ch in ".en") else text + ".0"
-
-
-def _arr(values):
-    """A C initialiser ``{x1, x2, ...}`` of doubles that round-trip exactly."""
-    return "{" + ", ".join(_c(v) for v in np.atleast_1d(values)) + "}"
-
-
-def _cstr(s):
-    return '"' + str(s).replace("\\", "\\\\").replace('"', '\\"') + '"'
-
-
-def pad_sets(docs, load_fits=None):
-    """The fits per pad the native FMU serves: a list of ``{pad, nominal, load_min, load_max,
-    origins, fits}`` (``fits``: fit-document-like dicts, one per grid load, increasing).
-
-    ``load_fits`` (one wheel): the load-fits documents (``models/load_fits``,
-    :mod:`railtrack.statespace.loadfits`): every grid load, served on ``[load_min, load_max]`` by the
-    blend of neighbours. Without them every document of ``docs`` is a pad served at its
-    ``static_load`` only (the multi-port FMUs).
-    """
-    if not load_fits:
-        return [{"pad": d["pad"], "nominal": float(d["static_load"]),
-                 "load_min": float(d["static_load"]), "load_max": float(d["static_load"]),
-                 "origins": [], "fits": [d]} for d in docs]
-    sets = []
-    for lf in load_fits:
-        fits = [{"pad": lf["pad"], "damping": lf["damping"], "band": lf["band"],
-                 "static_load": g["load"], "A": g["A"], "B": g["B"], "C": g["C"],
-                 "D": g.get("D", 0.0), "order": g["order"],
-                 "static_deflection": g["static_deflection"],
-                 "static_compliance": g["static_compliance"],
-                 "parameter_digest": lf.get("parameter_digest", "")} for g in lf["grid"]]
-        sets.append({"pad": lf["pad"], "nominal": float(lf["static_load"]),
-                     "load_min": float(lf["load_min"]), "load_max": float(lf["load_max"]),
-                     "origins": [float(o) for o in lf["origins"]], "fits": fits})
-    return sets
-
-
-def state_counts(sets):
-    """``(nx, nx_all)``: model-exchange states (the largest blend of two neighbours) and the
-    largest sum of a pad's grid orders (the scheduled co-simulation steps them all)."""
-    nx, nx_all = 0, 0
-    for s in sets:
-        orders = [int(d["order"]) for d in s["fits"]]
-        pairs = [a + b for a, b in zip(orders, orders[1:])] or orders
-        nx, nx_all = max(nx, *pairs), max(nx_all, sum(orders))
-    return nx, nx_all
-
-
-def served_range(sets):
-    """``(min, max)`` of ``static_load`` (N) that every pad serves: the largest ``load_min``
-    and the smallest ``load_max`` of ``sets`` (:func:`pad_sets`, or load-fits documents)."""
-    return (max(float(s["load_min"]) for s in sets),
-            min(float(s["load_max"]) for s in sets))
-
-
-def fit_header(docs, guid2, guid3, load_fits=None):
-    """Text of ``railtrack_fits.h`` for the fit documents ``docs`` (or, one wheel, the
-    load-fits documents ``load_fits``: every grid load of every pad, :func:`pad_sets`);
-    ``guid2``/``guid3`` are the tokens the binaries check at instantiation."""
-    sets = pad_sets(docs, load_fits)
-    flat = [d for s in sets for d in s["fits"]]
-    if not flat:
-        raise RailtrackError("no fits to build the native FMU from")
-    blocks = [modal_blocks(d) for d in flat]
-    N = n_ports(flat)
-    if N > 1 and len(flat) != len(sets):
-        raise RailtrackError("load-grid fits are for one wheel only")
-    nx, nx_all = state_counts(sets)
-    nb = max(len(b) for b in blocks)
-    nb_all, k = 0, 0
-    for s in sets:
-        nb_all = max(nb_all, sum(len(b) for b in blocks[k:k + len(s["fits"])]))
-        k += len(s["fits"])
-    max_grid = max(len(s["fits"]) for s in sets)
-    pads = [s["pad"] for s in sets]
-    default = next((i for i, s in enumerate(sets) if s["pad"] == "medium"), 0)
-    lo, hi = served_range(sets)
-    lines = [
-        "/* Generated by railtrack.fmu.native.fit_header from models/load_fits (one wheel) or "
-        "models/fits: do not edit. */",
-        "#ifndef RAILTRACK_FITS_H", "#define RAILTRACK_FITS_H", "",
-        f"#define RT_NP {N}", f"#define RT_PORT_VRS {8 * N - 6 if N > 1 else 0}",
-        f"#define RT_NX {nx}", f"#define RT_NX_ALL {max(nx, nx_all)}",
-        f"#define RT_MAX_BLOCKS {nb}", f"#define RT_NB_ALL {max(nb_all, 2 * nb)}",
-        f"#define RT_MAX_GRID {max_grid}", f"#define RT_N_FITS {len(flat)}",
-        f"#define RT_N_PADS {len(sets)}",
-        f"#define RT_DEFAULT_PAD {default}", f"#define RT_PAD_NAMES {_cstr(', '.join(pads))}",
-        f"#define RT_STATIC_LOAD_MIN {_c(lo)}", f"#define RT_STATIC_LOAD_MAX {_c(hi)}",
-        f"#define RT_FILTER_MAX {_c(FILTER_MAX)}",
-        f"#define RT_GUID_FMI2 {_cstr(guid2)}", f"#define RT_GUID_FMI3 {_cstr(guid3)}", "",
-        "typedef struct {",
-        "    int index, two;",
-        "    double a, b, B1[RT_NP], B2[RT_NP], C1[RT_NP], C2[RT_NP];",
-        "} rt_block;",
-        "/* one grid load of a pad: static_compliance = dw0/dF there (m/N), origin = o_j of the",
-        " * blend coordinate of the interval to the next grid load (0 for the last) */",
-        "typedef struct {",
-        "    const char *pad, *damping;",
-        "    double static_load, static_deflection[RT_NP], static_compliance, origin,",
-        "        position[RT_NP], band_low, band_high;",
-        "    int order, n_blocks;",
-        "    rt_block blocks[RT_MAX_BLOCKS];",
-        "} rt_fit;",
-        "/* a pad: its grid fits RT_FITS[first .. first + count - 1], increasing load; served on",
-        " * [load_min, load_max]; nominal = the parameter set's load (the start value) */",
-        "typedef struct {",
-        "    const char *pad;",
-        "    int first, count;",
-        "    double load_min, load_max, nominal;",
-        "} rt_pad;", "", "#ifdef RT_FITS_DATA",
-        "static const rt_pad RT_PADS[RT_N_PADS] = {"]
-    k = 0
-    for s in sets:
-        lines.append(f"    {{{_cstr(s['pad'])}, {k}, {len(s['fits'])}, {_c(s['load_min'])}, "
-                     f"{_c(s['load_max'])}, {_c(s['nominal'])}}},")
-        k += len(s["fits"])
-    lines += ["};", "static const rt_fit RT_FITS[RT_N_FITS] = {"]
-    k = 0
-    for s in sets:
-        origins = list(s["origins"]) + [0.0]
-        for i, d in enumerate(s["fits"]):
-            bl = blocks[k]
-            k += 1
-            lines.append(f"    /* pad {d['pad']}, static load {d['static_load']} N, parameter "
-                         f"set {str(d.get('parameter_digest', ''))[:16]} */")
-            w0 = np.broadcast_to(np.asarray(d["static_deflection"], dtype=float), (N,))
-            pos = np.asarray(d.get("positions", [0.0] * N), dtype=float)
-            lines.append(f"    {{{_cstr(d['pad'])}, {_cstr(d['damping'])}, "
-                         f"{_c(d['static_load'])}, {_arr(w0)}, "
-                         f"{_c(d.get('static_compliance', 0.0))}, {_c(origins[i])}, "
-                         f"{_arr(pos)}, {_c(d['band'][0])}, {_c(d['band'][1])}, "
-                         f"{int(d['order'])}, {len(bl)}, {{")
-            for b in bl:
-                lines.append(f"        {{{b.index}, {int(b.two)}, {_c(b.a)}, {_c(b.b)}, "
-                             f"{_arr(b.B1)}, {_arr(b.B2)}, {_arr(b.C1)}, {_arr(b.C2)}}},")
-            lines.append("    }},")
-    lines += ["};", "#endif", "", "#endif", ""]
-    return "\n".join(lines)
 
 
 # ---- model descriptions ------------------------------------------------------------------
@@ -406,6 +189,7 @@ def model_description(version, docs, guid, source_files, load_fits=None):
     """``modelDescription.xml`` text of the native FMU, FMI ``version`` "2.0" or "3.0"
     (``load_fits``: as :func:`fit_header`)."""
     sets = pad_sets(docs, load_fits)
+    nx0 = legacy_states(docs, sets)
     docs = [d for st in sets for d in st["fits"]]
     nx = state_counts(sets)[0]
     lo, hi = served_range(sets)
@@ -418,6 +202,10 @@ def model_description(version, docs, guid, source_files, load_fits=None):
         desc += (f" Any static_load from {lo:g} to {hi:g} N: the positive blend of the fits "
                  "at the two neighbouring grid loads; load_filter_frequency > 0: "
                  "load-scheduled co-simulation (the static curve under slow load changes).")
+    elif lo < hi:
+        desc += (f" {n_ports(docs)} wheels: any static_load from {lo:g} to {hi:g} N, every "
+                 "wheel at it: the positive blend of the MIMO fits at the two neighbouring "
+                 "grid loads.")
     else:
         desc += f" static_load {lo:g} N only (min = max)."
     digest = docs[0].get("parameter_digest")
@@ -445,14 +233,15 @@ def model_description(version, docs, guid, source_files, load_fits=None):
                      "contact_force_rate", "contact_force_rate3": "contact_force_rate2"}[stem]
             attrs["derivative"] = str(next(r[0] for r in table if r[1] == lower + sep + port))
         rows.append((vr, name, typ, caus, var, initial, start, attrs, text))
-    states = [(vr_state0 + i, f"modal_state[{i + 1}]", "Real", "local", "continuous", "exact",
+    state_vrs, der_vrs = state_value_references(vr_state0, nx, nx0)
+    states = [(state_vrs[i], f"modal_state[{i + 1}]", "Real", "local", "continuous", "exact",
                0.0, {}, f"modal state {i + 1} of the fit (model exchange: the states of the "
                f"lower grid neighbour, then of the upper; 0 beyond the blend's order)")
               for i in range(nx)]
-    ders = [(vr_state0 + nx + i, f"der(modal_state[{i + 1}])", "Real", "local", "continuous",
-             "calculated", None, {"derivative": None}, f"derivative of modal state {i + 1}")
-            for i in range(nx)]
-    rows += states + ders
+    ders = [(der_vrs[i], f"der(modal_state[{i + 1}])", "Real", "local", "continuous",
+             "calculated", None, {"derivative": state_vrs[i]},
+             f"derivative of modal state {i + 1}") for i in range(nx)]
+    rows += states[:nx0] + ders[:nx0] + states[nx0:] + ders[nx0:]
     index = {r[0]: k + 1 for k, r in enumerate(rows)}
     if version == "3.0":
         rows.insert(0, (vr_time, "time", "Float64", "independent", "continuous", None, None, {},
@@ -460,8 +249,8 @@ def model_description(version, docs, guid, source_files, load_fits=None):
     body = ["  <ModelVariables>"]
     for vr, name, typ, caus, var, initial, start, attrs, text in rows:
         attrs = dict(attrs)
-        if "derivative" in attrs and attrs["derivative"] is None:
-            state_vr = vr - nx
+        if "derivative" in attrs and isinstance(attrs["derivative"], int):  # a modal state's
+            state_vr = attrs["derivative"]
             attrs["derivative"] = str(index[state_vr] if version == "2.0" else state_vr)
         common = (f'name="{escape(name)}" valueReference="{vr}" description="{escape(text)}" '
                   f'causality="{caus}" variability="{var}"')
@@ -492,8 +281,6 @@ def model_description(version, docs, guid, source_files, load_fits=None):
     force_vrs = [by_name["contact_force" + s] for s in sfx]
     out_vrs = sorted(disp_vrs + vel_vrs)
     calc_vrs = [r[0] for r in table if r[3] == "calculatedParameter"]
-    der_vrs = [vr_state0 + nx + i for i in range(nx)]
-    state_vrs = [vr_state0 + i for i in range(nx)]
     ms = ["  <ModelStructure>"]
     if version == "2.0":
         st = " ".join(str(index[v]) for v in state_vrs)
@@ -570,7 +357,7 @@ def documentation(docs, load_fits=None, version="2.0", kind="native", export="py
         title = f"RailTrack native FMU, FMI {version}: co-simulation and model exchange"
         via = " (or, FMI 2.0, fmi2SetRealInputDerivatives)"
         rates = "all rates 0 is a zero-order hold. Model exchange ignores the rate inputs."
-        scheduled = "co-simulation only, zero-order hold: the rate inputs must stay 0"
+        scheduled = "co-simulation only, the rate inputs as above"
         host = ""
     return (f"<html><head><meta charset='utf-8'><title>{escape(title)}</title></head><body>"
             f"<h1>{escape(title)}</h1>"
@@ -621,8 +408,8 @@ def build_native(out, docs, src_dir, version="2.0", cross=True, load_fits=None):
     """Build the native FMU for FMI ``version`` into folder ``out``; returns its path.
 
     ``docs`` are the fit documents, ``src_dir`` the folder with the C sources; ``load_fits``
-    (one wheel) the load-fits documents of the pads, which then replace ``docs``: the FMU
-    serves every load of their range (:func:`pad_sets`). The archive is
+    the load-fits documents of the pads (several wheels: the bogie's), which then replace
+    ``docs``: the FMU serves every load of their range (:func:`pad_sets`). The archive is
     assembled in a temporary folder and moved into place only when complete.
     """
     src_dir = Path(src_dir)

@@ -23,6 +23,7 @@ import numpy as np
 from ..errors import ParameterError, RailtrackError, positive, require
 from ..statespace.fits import load_fit
 from ..fmu.build import DEFAULT_OUT, FMU_NAME, build_fmu
+from ..fmu.sources import built_from_current_sources
 from ..resources import scratch_dir
 from .excitation import _ramped, _rate_of  # noqa: F401  (importable from here since before)
 from .guards import (SCHEMES, _analysis, _linear_track, check_step, served_load,  # noqa: F401
@@ -111,7 +112,8 @@ def ensure_fmu(params, path=None, progress=None):
     """
     if path is None:
         path = DEFAULT_OUT / FMU_NAME
-        if not _same_fits(path, params) or not _serves_load_range(path):
+        if not (_same_fits(path, params) and _serves_load_range(path)
+                and built_from_current_sources(path)):
             if progress:
                 progress(f"building {path}")
             build_fmu(path.parent, params.source)
@@ -150,7 +152,7 @@ def resolve_fmu(params, spec="python", progress=None):
     if spec == "native":
         from ..fmu import build as fmu_module
         path = DEFAULT_OUT / NATIVE_NAME
-        if not _same_fits(path, params):
+        if not (_same_fits(path, params) and built_from_current_sources(path)):
             try:
                 build_fmus = fmu_module.build_fmus
             except AttributeError:
@@ -191,7 +193,7 @@ def build_lock(folder=None):
         os.close(fd)  # releases the lock
 
 
-def open_track_fmu(params, resolve, pad="medium", static_load=None):
+def open_track_fmu(params, resolve, pad="medium", static_load=None, load_filter_frequency=None):
     """:class:`TrackFMU` of the FMU ``resolve()`` returns (its path; built when needed),
     checked, built and unpacked under :func:`build_lock`, then checked again: the unpacked
     FMU must carry ``params.digest`` (a run never steps another parameter set's model).
@@ -199,7 +201,8 @@ def open_track_fmu(params, resolve, pad="medium", static_load=None):
     """
     for attempt in range(2):
         with build_lock():
-            track = TrackFMU(resolve(), pad, static_load=static_load)
+            track = TrackFMU(resolve(), pad, static_load=static_load,
+                             load_filter_frequency=load_filter_frequency)
         got = track.parameter_digest
         if got is None or got == params.digest:
             return track

@@ -341,6 +341,7 @@ def resolve_bogie_fmu(params, positions, spec="python", progress=None):
     from pathlib import Path
 
     from ..fmu.build import FMU_NAME, build_fmu, default_out
+    from ..fmu.sources import built_from_current_sources
     positions = [float(x) for x in positions]
     from ..fmu.native import NATIVE2_NAME
     spec = "python" if spec is None else str(spec)
@@ -348,7 +349,8 @@ def resolve_bogie_fmu(params, positions, spec="python", progress=None):
             default_out(positions) / f"{NATIVE2_NAME}.fmu" if spec == "native" else Path(spec))
     ident = _bogie_identity(path) if path.exists() else None
     if ident is not None and ident[0] == params.digest and np.allclose(
-            ident[1], positions, rtol=0, atol=1e-9):
+            ident[1], positions, rtol=0, atol=1e-9) and (
+                spec not in ("python", "native") or built_from_current_sources(path)):
         return path
     if spec != "python" and path.exists():
         what = ("a multi-port FMU for other parameters or wheel positions" if ident else

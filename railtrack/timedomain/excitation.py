@@ -189,7 +189,10 @@ def profile_roughness(x, r, speed, duration, step, where="--roughness-profile"):
 
 
 def _rate_of(roughness):
-    """A function ``t -> r'(t)`` (m/s) for the roughness kinds railtrack makes."""
+    """A function ``t -> r'(t)`` (m/s) for the roughness kinds railtrack makes (or the
+    roughness' own ``rate``, e.g. :class:`railtrack.timedomain.loadprofile.ProfileRoughness`)."""
+    if callable(getattr(roughness, "rate", None)):
+        return roughness.rate
     if isinstance(roughness, Harmonics):
         d = Harmonics(roughness.f, roughness.amplitude * 2 * np.pi * roughness.f,
                       roughness.phase + np.pi / 2, roughness.period)

@@ -323,11 +323,14 @@ def test_2_ctrl_c_during_simulate_is_a_clean_interrupt(tmp_path, kind):
     import signal
     from railtrack.fmu.build import build_fmus
     fmu = build_fmus(tmp_path / "fmu", kinds=(kind,))[kind]
+    # 600 s simulated: the compiled master steps the native FMU at ~1 us a step, so the run
+    # must outlast the last signal (200 s ended before 3 s, and a SIGINT at interpreter exit
+    # is no test of the loop)
     for k, delay in enumerate((0.2, 0.6, 1.2, 2.0, 3.0)):
         out = tmp_path / f"run{k}.csv"
         proc = subprocess.Popen(
             [sys.executable, "-c", _SIGINT_RUN, "simulate", "--pad", "medium", "--roughness",
-             "harmonic", "--frequency", "100", "--duration", "200", "--step", "1e-4",
+             "harmonic", "--frequency", "100", "--duration", "600", "--step", "1e-4",
              "--output-interval", "0.01", "--fmu", str(fmu), "--out", str(out), "--json"],
             cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         assert proc.stdout.readline().strip() == "imported"

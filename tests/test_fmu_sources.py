@@ -55,17 +55,52 @@ def test_the_bay_shim_is_not_todays_header():
     assert SHIM.encode() != (FMU_SRC / SHIM_NAME).read_bytes()
 
 
-def test_a_stale_default_native_fmu_is_rebuilt(built, tmp_path, monkeypatch):
-    from railtrack.timedomain import cosim
-    from railtrack.track.parameters import load_parameters
-    stale = tmp_path / "RailTrackNative.fmu"
-    with zipfile.ZipFile(built["native"][0]) as z, zipfile.ZipFile(stale, "w") as out:
+def _staled(path):
+    """Rewrite the FMU at ``path`` with its first carried fmu_src file changed (an FMU of an
+    older railtrack, as the cache may hold it)."""
+    carried = _carried(path)
+    old = path.read_bytes()
+    tmp = path.with_suffix(".old")
+    tmp.write_bytes(old)
+    with zipfile.ZipFile(tmp) as z, zipfile.ZipFile(path, "w") as out:
         for info in z.infolist():
             data = z.read(info)
-            if info.filename == "sources/railtrack_model.c":
-                data = data.replace(b"/*", b"/* an older model:", 1)
+            if info.filename.partition("/")[2] == carried[0] and \
+                    info.filename.partition("/")[0] in ("sources", "resources"):
+                data = data + b"\n"
             out.writestr(info, data)
-    assert not built_from_current_sources(stale)
+    tmp.unlink()
+
+
+def _resolvers():
+    """(name, resolve(params) -> path) of every cache that --fmu python|native fills."""
+    from railtrack.fmu.bay import ensure_bay_fmu
+    from railtrack.timedomain import cosim
+    from railtrack.timedomain.cosim_wheels import resolve_bogie_fmu
+    return {"python": lambda p: cosim.ensure_fmu(p, None),
+            "native": lambda p: cosim.resolve_fmu(p, "native"),
+            "bay-native": lambda p: ensure_bay_fmu(p, "euler-bernoulli", "native"),
+            "bogie-native": lambda p: resolve_bogie_fmu(p, [0.0, -2.5], "native")}
+
+
+@pytest.mark.parametrize("which", ["python", "native", "bay-native", "bogie-native"])
+def test_a_stale_cached_fmu_is_rebuilt_and_a_current_one_reused(which, tmp_path, monkeypatch):
+    """Each cache: built once; reused untouched while current (same bytes, same mtime);
+    rebuilt once its carried sources are not today's (multi-port: it was refused before)."""
+    from railtrack.fmu import build
+    from railtrack.fmu.bay import SHIM_NAME
+    from railtrack.timedomain import cosim
+    from railtrack.track.parameters import load_parameters
     monkeypatch.setattr(cosim, "DEFAULT_OUT", tmp_path)
-    path = cosim.resolve_fmu(load_parameters(), "native")
-    assert path == stale and built_from_current_sources(path)
+    monkeypatch.setattr(build, "DEFAULT_OUT", tmp_path)
+    p = load_parameters()
+    resolve = _resolvers()[which]
+    generated = (SHIM_NAME,) if which.startswith("bay") else ()
+    path = resolve(p)
+    assert path.is_relative_to(tmp_path) and built_from_current_sources(path,
+                                                                        generated=generated)
+    stamp = path.stat().st_mtime_ns
+    assert resolve(p) == path and path.stat().st_mtime_ns == stamp  # reused, not rebuilt
+    _staled(path)
+    assert not built_from_current_sources(path, generated=generated)
+    assert resolve(p) == path and built_from_current_sources(path, generated=generated)

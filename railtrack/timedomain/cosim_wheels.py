@@ -352,7 +352,7 @@ def resolve_bogie_fmu(params, positions, spec="python", progress=None):
             ident[1], positions, rtol=0, atol=1e-9) and (
                 spec not in ("python", "native") or built_from_current_sources(path)):
         return path
-    if spec != "python" and path.exists():
+    if spec not in ("python", "native") and path.exists():  # the user's file: never rebuilt
         what = ("a multi-port FMU for other parameters or wheel positions" if ident else
                 "not a multi-port FMU built by railtrack")
         raise ParameterError(f"--fmu {path} is {what}; refusing to use or overwrite it "

@@ -377,6 +377,8 @@ KEY_DOCS = {
     "max_contact_force": "N", "min_contact_force": "N", "contact_lost": "contact lost in any step",
     "master": "which stepped the regular steps: compiled (C) or python",
     "master_note": "why the Python loop ran (master python only)",
+    "compiled_steps": "steps the compiled master took (0 with master python; the others ran "
+                      "in Python: contact loss, recontact)",
     "samples": "samples asked for", "computed": "samples computed in this run",
     "reused": "samples reused from the table", "rejected": "rows dropped as invalid",
     "results_digest": "sha256 of the results in sample order",

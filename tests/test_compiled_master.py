@@ -63,7 +63,8 @@ def assert_same(ref, new):
         scale = float(np.max(np.abs(col))) or 1.0
         assert np.max(np.abs(got.astype(float) - col)) <= TOL * scale, name
     assert ref.meta["master"] == "python" and new.meta["master"] == "compiled"
-    skip = {"master", "master_note"}
+    assert ref.meta["compiled_steps"] == 0 and new.meta["compiled_steps"] > 0
+    skip = {"master", "master_note", "compiled_steps"}
     assert {k: v for k, v in ref.meta.items() if k not in skip} == \
         {k: v for k, v in new.meta.items() if k not in skip}
 
@@ -76,6 +77,7 @@ def test_random_roughness_at_160_kmh(lib, native, params):
     ref, new = both(native, params, rough, 1.0, ramp=0.05)
     assert not ref.meta["contact_lost"]  # every step regular: all of them compiled
     assert_same(ref, new)
+    assert new.meta["compiled_steps"] == new.meta["steps"]
 
 
 def test_contact_loss_and_impacts(lib, native, params):
@@ -201,8 +203,9 @@ def assert_close(ref, new, tol):
     for key, value in ref.meta.items():
         if key in ("max_contact_force", "min_contact_force"):
             assert new.meta[key] == pytest.approx(value, rel=0, abs=tol * ref.meta["static_load"])
-        elif key not in ("master", "master_note"):
+        elif key not in ("master", "master_note", "compiled_steps"):
             assert new.meta[key] == value, key
+    assert ref.meta["compiled_steps"] == 0 and new.meta["compiled_steps"] > 0
 
 
 def test_two_wheels_random_roughness(lib, bogie_native, params):
@@ -211,6 +214,7 @@ def test_two_wheels_random_roughness(lib, bogie_native, params):
     ref, new = both_wheels(bogie_native, params, rough, 0.25, ramp=0.05)
     assert not ref.meta["contact_lost"]
     assert_close(ref, new, WTOL)
+    assert new.meta["compiled_steps"] == new.meta["steps"]  # every wheel on the rail throughout
 
 
 def test_two_wheels_near_loss_and_a_step_handed_back(lib, bogie_native, params):

@@ -188,6 +188,7 @@ def hermite_master(track):
     if lib is None:
         return None, why
     fmu = _fmu_struct(fast)
+    taken = [0]  # steps the compiled loop took: the run's ``compiled_steps``
 
     def make(k, h, Q, C_c, delta0, w0, derived, r_arr, dr_arr, rec):
         E, Bc, c4, c3 = derived
@@ -215,8 +216,10 @@ def hermite_master(track):
             if got < 0:
                 raise _error(track, err)
             rec.fmax, rec.fmin, rec.lost_since = st[7], st[8], bool(st[9])
+            taken[0] += got - k0
             return got, tuple(st[:7])
         return run
+    make.taken = taken
     return make, None
 
 
@@ -229,6 +232,7 @@ def wheels_master(track):
     if lib is None:
         return None, why
     fmu = _fmu_struct(fast)
+    taken = [0]
 
     def make(mp, h, Q, C_c, delta0, w0, r_nodes, dr_nodes, every, cols, lost):
         N = w0.size
@@ -255,8 +259,10 @@ def wheels_master(track):
             if got < 0:
                 raise _error(track, err)
             lost_since[:] = flags.astype(bool)
+            taken[0] += got - k0
             return got, [st[i * N:(i + 1) * N].copy() for i in range(6)], tuple(st[6 * N:])
         return run
+    make.taken = taken
     return make, None
 
 

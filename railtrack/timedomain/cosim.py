@@ -374,6 +374,7 @@ def simulate(track, params, roughness, duration, step=None, scheme="hermite", pr
             "contact_lost": rec.any_lost, "contact_events": rec.events,
             "contact_force_at": "step end" if scheme == "hermite" else "held over the step",
             "master": "python" if factory is None else "compiled",
+            "compiled_steps": 0 if factory is None else factory.taken[0],
             **({"master_note": note} if factory is None and note else {}),
             **{k: v for k, v in info.items() if k != "tolerance"}}
     if info:

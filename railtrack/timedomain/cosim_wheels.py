@@ -246,7 +246,7 @@ def simulate_wheels(track, params, roughness, duration, step, speed, progress=No
     Qrow = np.full(N, Q)
     Ufree = np.zeros((4, N))
     Ufree[0] = Q
-    fast, note = None, "master='python'"
+    fast, note, factory = None, "master='python'", None
     if master == "auto":
         from .compiled import wheels_master
         factory, note = wheels_master(track)
@@ -315,6 +315,7 @@ def simulate_wheels(track, params, roughness, duration, step, speed, progress=No
             "max_contact_force": fmax, "min_contact_force": fmin, "contact_lost": any_lost,
             "contact_events": events, "contact_force_at": "step end",
             "master": "python" if fast is None else "compiled",
+            "compiled_steps": 0 if fast is None else factory.taken[0],
             **({"master_note": note} if fast is None and note else {}),
             **{k: v for k, v in info.items()}}
     return MultiRun(cols["F"][:, 0] * 0 + np.arange(rows) * every * h, cols["F"], cols["u"],

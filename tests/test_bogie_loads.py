@@ -1,7 +1,8 @@
 """Multi-port FMUs at any common wheel load (issue 23 items 1 and 4): the bogie's load-grid
 MIMO fits against the analytical receptance matrix and the finite-difference nonlinear beam
-at dense loads, passive at every load; the three FMU kinds at 50 kN through fmpy against
-the analytical matrix; the served range and its refusals.
+at dense loads, passive at every load; the PythonFMU and the native FMU at 50 kN and midway
+between two grid loads through fmpy against the analytical matrix; the served range and its
+refusals.
 
 Second methods: the finite-difference beam under N loads (``reference.py``), the exact
 matrix passivity test at every checked load, the receptance matrix of the
@@ -19,6 +20,7 @@ from railtrack.statespace.bogieloadfits import (BogieLoadFits, bogie_dense_check
                                                 read_bogie_load_fits)
 from reference import fd_equilibrium_line
 
+W0_TOL = 1e-6  # measured 6.5e-8 at 50 kN, 1.9e-7 midway (the Hermite static curve)
 X = wheel_positions(2, 2.5)  # the layout whose load grid is stored in models/load_fits
 PAD = "medium"
 
@@ -59,7 +61,7 @@ def test_blend_at_dense_loads_matches_the_matrix_and_is_passive(params, fits):
           f"{rec['worst_rel_error_6_700']:.2e}, static {rec['worst_static_rel_error']:.1e}, "
           f"min margin {rec['min_passivity_margin']:.4f}")
     assert rec["worst_rel_error_6_700"] <= 0.01
-    assert rec["worst_static_rel_error"] <= 1e-3
+    assert rec["worst_static_rel_error"] <= 2e-5  # measured 4.4e-6 (the issue: 0.1 %)
     assert rec["all_passive"] and rec["all_stable"]
 
 
@@ -78,7 +80,7 @@ def test_static_deflection_against_the_finite_difference_beam(params, fits, load
     got = fits.static_deflection(load)
     err = np.max(np.abs(got / ref - 1))
     print(f"{load:g} N: w0 {got} vs FD {ref}: {err:.1e}")
-    assert err <= 1e-3
+    assert err <= 5e-6  # measured 1.3e-6 to 1.5e-6 (the FD beam's own discretisation)
 
 
 @pytest.fixture(scope="module")
@@ -107,19 +109,30 @@ def test_every_kind_serves_the_range(fmus, fits, kind):
     assert fmus[kind].stat().st_size <= 5e6
 
 
+def _midway(fits, load):
+    """The load midway between the two grid loads around ``load`` (N): where the blend of
+    two grid models is the farthest from both."""
+    g = np.asarray(fits.loads, dtype=float)
+    i = np.searchsorted(g, load)
+    return 0.5 * (g[i - 1] + g[i])
+
+
+@pytest.mark.parametrize("where", ["50kN", "midway"])
 @pytest.mark.parametrize("kind", ["python", "native"])
-def test_fmu_at_50kN_matches_the_receptance_matrix(fmus, params, kind):
-    """A bogie at 50 kN (an empty wagon's wheels: no rebuild): point and transfer receptance
-    through fmpy, one port driven harmonically, within 1 % of the largest entry of the
-    analytical matrix at 50 kN; static deflections within 0.1 % of the equilibrium."""
+def test_fmu_at_50kN_matches_the_receptance_matrix(fmus, params, fits, kind, where):
+    """A bogie at 50 kN (an empty wagon's wheels: no rebuild), and midway between the grid
+    loads around it: point and transfer receptance through fmpy, one port driven
+    harmonically, within 0.5 % (the issue's goal) of the largest entry of the analytical
+    matrix at that load (measured 1.27e-3 at 50 kN, 1.84e-3 midway); static deflections
+    against the equilibrium (:data:`W0_TOL`)."""
     from test_multiport_fmu import _harmonic
-    load = 50e3
+    load = 50e3 if where == "50kN" else _midway(fits, 50e3)
     freqs = np.array([6.0, 40.0, 110.0, 300.0, 700.0])
     eq = bogie_equilibrium_of(params, PAD, X, load=load)
     alpha = bogie_receptance(params, PAD, freqs, X, "causal", equilibrium=eq).alpha
     s, vr, _ = _slave(fmus[kind], load)
     w0 = s.getReal([vr["static_deflection[1]"], vr["static_deflection[2]"]])
-    assert np.max(np.abs(np.array(w0) / eq.w0 - 1)) <= 1e-3
+    w0_err = np.max(np.abs(np.array(w0) / eq.w0 - 1))
     worst = 0.0
     for i, f in enumerate(freqs):
         for port in (0, 1):
@@ -133,8 +146,10 @@ def test_fmu_at_50kN_matches_the_receptance_matrix(fmus, params, kind):
             worst = max(worst, err.max())
     s.terminate()
     s.freeInstance()
-    print(f"{kind} bogie FMU at 50 kN vs the matrix: worst {worst:.2e} of the largest entry")
-    assert worst <= 0.01
+    print(f"{kind} bogie FMU at {load:.6g} N vs the matrix: worst {worst:.2e} of the largest "
+          f"entry, w0 {w0_err:.1e}")
+    assert worst <= 5e-3
+    assert w0_err <= W0_TOL
 
 
 @pytest.mark.parametrize("kind", ["python", "native", "native3"])

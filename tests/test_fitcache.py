@@ -14,7 +14,7 @@ import pytest
 from railtrack.frequency.multiwheel import bogie_equilibrium_of, bogie_receptance
 from railtrack.statespace import fitcache
 from railtrack.statespace.fits import load_bogie_fit
-from railtrack.statespace.mimo import MatrixStateSpace, hermitian_part_min
+from railtrack.statespace.mimo import MatrixStateSpace
 
 X = [0.0, -3.0]  # a layout with no committed fit
 
@@ -46,7 +46,13 @@ def test_the_on_demand_fit_meets_the_committed_fits_limits(made, params):
     ref = bogie_receptance(params, "medium", f, X, "causal", equilibrium=eq).alpha
     err = np.max(np.abs(model.freqresp(f) - ref).max(axis=(1, 2)) / np.abs(ref).max(axis=(1, 2)))
     assert err <= 0.005, err
-    assert np.all(hermitian_part_min(model, 2 * np.pi * np.geomspace(0.1, 1e5, 5000)) >= 0)
+    # passive: Y + Yᴴ (Y = iω α, from the state-space matrices here) has no negative eigenvalue
+    w = 2 * np.pi * np.geomspace(0.1, 1e5, 5000)
+    eye = np.eye(model.A.shape[0])
+    alpha = np.stack([model.C @ np.linalg.solve(1j * x * eye - model.A, model.B) + model.D
+                      for x in w])
+    Y = 1j * w[:, None, None] * alpha
+    assert np.all(np.linalg.eigvalsh(Y + np.conj(np.swapaxes(Y, 1, 2)))[:, 0] >= 0)
     static = model.static_gain
     ref0 = bogie_receptance(params, "medium", [1e-3], X, "causal", equilibrium=eq).alpha[0]
     assert np.abs(static - ref0).max() <= 0.005 * np.abs(ref0).max()

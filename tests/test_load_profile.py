@@ -35,8 +35,9 @@ def test_free_mass_under_the_profile_is_the_double_integral():
     v = np.concatenate([[0.0], np.cumsum((a[1:] + a[:-1]) / 2 * np.diff(t))])
     u = np.concatenate([[0.0], np.cumsum((v[1:] + v[:-1]) / 2 * np.diff(t))])
     got_u, got_v = wheel_load_motion(prof, M, t)
-    assert np.max(np.abs(got_v - v)) <= 1e-6 * np.max(np.abs(v))
-    assert np.max(np.abs(got_u - u)) <= 1e-6 * np.max(np.abs(u))
+    # measured 3e-13 and 2e-11 (the reference's quadrature)
+    assert np.max(np.abs(got_v - v)) <= 1e-12 * np.max(np.abs(v))
+    assert np.max(np.abs(got_u - u)) <= 1e-10 * np.max(np.abs(u))
 
 
 @pytest.mark.parametrize("text,needle", [
@@ -90,13 +91,13 @@ def test_ramp_through_the_hermite_coupling_follows_the_static_curve(params, fmus
         print(f"fixed-load model at 30 kN: {off:.1%} off")
         assert off >= 0.05
     # the contact carries the wheel's load quasi-statically
-    assert abs(run.contact_force[-1] / 30e3 - 1) <= 1e-3
+    assert abs(run.contact_force[-1] / 30e3 - 1) <= 1e-7  # measured 9.2e-9
 
 
 def test_simulate_cli_with_a_profile_and_the_filter(tmp_path, capsys):
     """``simulate --load-profile --load-filter-frequency``: the wheel_load column, the
     sidecar's keys, and the run ending in equilibrium under the profile's last load
-    (``equilibrium --load``) within 0.5 %; bad combinations refused naming the option."""
+    (``equilibrium --load``) within 0.2 %; bad combinations refused naming the option."""
     prof = tmp_path / "p.csv"
     prof.write_text("time,load\n0,100000\n0.05,100000\n0.25,80000\n0.4,80000\n")
     out = tmp_path / "run.csv"
@@ -110,7 +111,7 @@ def test_simulate_cli_with_a_profile_and_the_filter(tmp_path, capsys):
     assert side["load_filter_frequency"] == 2.0 and side["load_profile"]["load_max"] == 1e5
     assert table["wheel_load"][0] == 1e5 and table["wheel_load"][-1] == 8e4
     ref = cli_w0(8e4, capsys)
-    assert abs(table["rail_displacement"][-1] / ref - 1) <= 5e-3
+    assert abs(table["rail_displacement"][-1] / ref - 1) <= 2e-3  # measured 7.2e-4
     for extra, needle in ((["--load", "5e4"], "--load with --load-profile"),
                           (["--load-filter-frequency", "25"], "--load-filter-frequency must be")):
         capsys.readouterr()

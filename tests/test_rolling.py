@@ -117,7 +117,7 @@ def test_the_readme_figures_lines_against_a_direct_integration(fits, params, fmu
     want = _lines(ref, h, 1 / period)
     got = np.array(r["amplitude"][:3])
     assert want.min() > 100
-    assert np.abs(got / want - 1).max() < 1e-3, (got, want)
+    assert np.abs(got / want - 1).max() < 4e-4, (got, want)  # measured 8.1e-5 … 1.2e-4
     from pathlib import Path
     from railtrack.outputs import is_railtrack_png
     png = Path(__file__).resolve().parents[1] / "docs" / "rolling_smooth.png"

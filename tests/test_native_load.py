@@ -380,7 +380,7 @@ def scheduled_cubic_reference(fits, f_filter, load, U, h):
     matrix exponential of (filter, model, polynomial input) over each step, written here
     (the C FMU steps each modal block in closed form with the quadratic particular solution
     of the filter's deviation). ``U`` (n, 4): Taylor coefficients of the total force per
-    step. Returns w (m) at the step ends."""
+    step. Returns w (m) and the filtered load (N) at the step ends."""
     wc = 2 * np.pi * f_filter
     Af = np.array([[0.0, 1.0], [-wc ** 2, -2 * wc]])
     maps = []
@@ -397,7 +397,7 @@ def scheduled_cubic_reference(fits, f_filter, load, U, h):
         maps.append(expm(M * h))
     xf = np.array([load, 0.0])
     xs = [np.zeros(m.order) for m in fits.models]
-    w = []
+    w, fbar = [], []
     for u in U:
         for i, (m, E) in enumerate(zip(fits.models, maps)):
             k = m.order
@@ -408,32 +408,38 @@ def scheduled_cubic_reference(fits, f_filter, load, U, h):
         j, lam = fits.weights(min(max(xf[0], fits.loads[0]), fits.loads[-1]))
         dyn = (1 - lam) * fits.models[j].C @ xs[j] + lam * fits.models[j + 1].C @ xs[j + 1]
         w.append(float(fits.static_deflection(xf[0]) + dyn))
-    return np.array(w)
+        fbar.append(xf[0])
+    return np.array(w), np.array(fbar)
 
 
 @pytest.mark.parametrize("kind", ["native", "native3"])
 def test_scheduled_with_rate_inputs_is_the_exact_step_of_the_cubic(unzipped, lfits, kind):
     """load_filter_frequency > 0 with contact_force_rate, _rate2, _rate3 (the hermite
-    coupling's inputs): a slow ramp plus random dynamic cubics per step against the
-    augmented matrix exponential of the whole scheduled system."""
+    coupling's inputs): a ramp of -100 kN/s plus random dynamic cubics per step against the
+    augmented matrix exponential of the whole scheduled system; the filtered load crosses
+    grid loads (the blend changes interval within the run)."""
     rng = np.random.default_rng(5)
-    h, n, f_c = 2e-4, 600, 2.0
+    h, n, f_c, start = 2e-4, 600, 2.0, 60.5e3
     t0 = h * np.arange(n)
     U = np.zeros((n, 4))
-    U[:, 0] = 60e3 - 2e6 * t0 * h * 50 + rng.normal(0, 3e3, n)  # down 12 kN over the run
-    U[:, 1] = -1e4 + rng.normal(0, 3e3 / h, n)
+    U[:, 0] = start - 1e5 * t0 + rng.normal(0, 3e3, n)  # down 12 kN over the run
+    U[:, 1] = -1e5 + rng.normal(0, 3e3 / h, n)
     U[:, 2] = rng.normal(0, 3e3 / h ** 2, n)
     U[:, 3] = rng.normal(0, 3e3 / h ** 3, n)
     s = Slave(unzipped, kind, "medium", start={"load_filter_frequency": f_c,
-                                                "static_load": 60e3})
+                                                "static_load": start})
     w = np.array([s.step(u[0], h, rates=u[1:])[0] for u in U])
     s.close()
-    ref = scheduled_cubic_reference(lfits["medium"], f_c, 60e3, U, h)
+    ref, fbar = scheduled_cubic_reference(lfits["medium"], f_c, start, U, h)
+    grid = np.asarray(lfits["medium"].loads)
+    crossed = np.count_nonzero((grid < fbar.max()) & (grid > fbar.min()))
+    assert crossed >= 1, (fbar.min(), fbar.max())
     err = np.max(np.abs(w - ref)) / np.max(np.abs(ref - ref[0]))
-    print(f"{kind}: scheduled with rates vs expm reference {err:.2e} of the change of w")
-    # measured 2.3e-14 (the Taylor series of F - Fm; the closed form with the quadratic
-    # particular solution, cancelling by its 1/wc^3 terms, gave 2.3e-7 here)
-    assert err <= 1e-12
+    print(f"{kind}: scheduled with rates vs expm reference {err:.2e} of the change of w, "
+          f"filtered load {fbar.min():.0f}-{fbar.max():.0f} N across {crossed} grid loads")
+    # measured 8.7e-15 (the Taylor series of F - Fm; the closed form with the quadratic
+    # particular solution, cancelling by its 1/wc^3 terms, gave 2.3e-7 on a slower ramp)
+    assert err <= 5e-14
 
 
 @pytest.mark.skipif(not shutil.which("valgrind"), reason="valgrind not installed (.ci/run "

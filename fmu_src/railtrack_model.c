@@ -392,6 +392,7 @@ static void phi_series(cplx z, const cplx phi[4], cplx ph[RT_SER])
 
 /* Re(mu h) below which e^{mu h} (< 1e-304) is 0 to double precision */
 #define RT_DECAYED (-700.0)
+#define RT_FILTER_GONE 600.0   /* Re(nu h) above which e^{-nu h} (< 1e-260) is dropped */
 
 static const rt_coeffs *coeffs(rt_instance *m, double h)
 {
@@ -453,6 +454,23 @@ static const rt_coeffs *coeffs(rt_instance *m, double h)
                 c->S[k][j][0] = g.re * hk;
                 c->S[k][j][1] = g.im * hk;
                 hk *= h;
+            }
+            if (zn.re > RT_FILTER_GONE) {
+                /* e^{-wc h} phi_j(nu h) h^j overflows (and underflows) as a product: the
+                 * deviation has died out within the step, and its response is that of the
+                 * whole deviation decayed by e^{mu h}: G_j = beta e^{mu h} / nu^{j+1} (the
+                 * dropped terms are e^{-nu h} (nu h)^j of these, below 1e-250) */
+                cplx nu = {b->a + wc, -b->b}, one = {1.0, 0.0}, inv = cdiv(one, nu);
+                for (int p = 0; p < RT_NP; p++) {
+                    cplx bp = {b->B1[p], b->two ? b->B2[p] : 0.0};
+                    cplx g = cmul(cmul(bp, ez), inv);
+                    for (int j = 0; j < 4; j++) {
+                        c->G[k][p][j][0] = g.re;
+                        c->G[k][p][j][1] = g.im;
+                        g = cmul(g, inv);
+                    }
+                }
+                continue;
             }
             phis(zn, &en, phi);
         }
@@ -621,10 +639,10 @@ static int sched_step(rt_instance *m, double h)
     /* the filter: Fm = F - e, Fm' = F' - e' at the end */
     if (c->ef == 0.0) {   /* q h may overflow */
         xf0 = F1 - (p0 + h * (p1 + h * p2));
-        xf1 = dF1 - (p1 + 2.0 * h * p2);
+        xf1 = dF1 - (p1 + h * (2.0 * p2));   /* h (2 p2): 2 h overflows near the largest double */
     } else {
         xf0 = F1 - (p0 + h * (p1 + h * p2)) + (d0 + q * h) * c->ef;
-        xf1 = dF1 - (p1 + 2.0 * h * p2) + (q - wc * (d0 + q * h)) * c->ef;
+        xf1 = dF1 - (p1 + h * (2.0 * p2)) + (q - wc * (d0 + q * h)) * c->ef;
     }
     m->d.xf[0] = xf0;
     m->d.xf[1] = xf1;

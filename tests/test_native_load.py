@@ -442,6 +442,25 @@ def test_scheduled_with_rate_inputs_is_the_exact_step_of_the_cubic(unzipped, lfi
     assert err <= 5e-14
 
 
+@pytest.mark.parametrize("kind", ["native", "native3"])
+@pytest.mark.parametrize("h", [0.5, 5.0, 30.0, 1000.0])
+def test_long_scheduled_steps_are_the_exact_step(unzipped, lfits, kind, h):
+    """Long steps of the load-following model (20 Hz filter) under a held 80 kN: where the
+    filter's deviation dies out within the step (w_c h up to 1.3e5) while slow blocks have
+    not, the blocks' gains e^{-w_c h} phi_j(nu h) h^j over- and underflow as a product (NaN
+    at h = 1000 s before); against the matrix exponential of the whole scheduled system."""
+    f_c, start = 20.0, 100e3
+    U = np.array([[80e3, 0.0, 0.0, 0.0]] * 3)
+    s = Slave(unzipped, kind, "medium", start={"load_filter_frequency": f_c,
+                                                "static_load": start})
+    w = np.array([s.step(u[0], h)[0] for u in U])
+    s.close()
+    ref, _ = scheduled_cubic_reference(lfits["medium"], f_c, start, U, h)
+    err = np.max(np.abs(w - ref)) / abs(ref[0] - lfits["medium"].static_deflection(start))
+    print(f"{kind} h = {h:g} s: {err:.1e} of the change of w")
+    assert np.all(np.isfinite(w)) and err <= 1e-10
+
+
 @pytest.mark.skipif(not shutil.which("valgrind"), reason="valgrind not installed (.ci/run "
                     "installs it)")
 @pytest.mark.parametrize("kind", ["native", "native3"])

@@ -655,7 +655,7 @@ int rt_do_step(rt_instance *m, double t, double h)
     const rt_coeffs *c;
     double u[4][RT_NP], y[RT_MODELS][RT_NP], v[RT_MODELS][RT_NP];
     double x0[RT_NX_ALL], disp[RT_NP], vel[RT_NP];
-    int held = 1, s = check_step(m, t, h);
+    int held = 1, rest = 1, s = check_step(m, t, h);
     if (s != RT_OK)
         return s;
     if (m->scheduled) {
@@ -667,48 +667,57 @@ int rt_do_step(rt_instance *m, double t, double h)
     memcpy(x0, m->d.x, sizeof x0);
     for (int p = 0; p < RT_NP; p++) {
         u[0][p] = m->d.u[0][p] - m->d.static_load;
+        if (u[0][p] != 0.0)
+            rest = 0;
         for (int k = 1; k < 4; k++) {
             u[k][p] = m->d.u[k][p];
             if (u[k][p] != 0.0)
                 held = 0;
         }
-        for (int r = 0; r < m->n_models; r++)
-            y[r][p] = v[r][p] = 0.0;
     }
-    for (int k = 0; k < m->n_blk; k++) {
-        const rt_blk *e = &m->blk[k];
-        const rt_block *b = e->b;
-        const int i = e->i, r = e->model;
-        double g1 = 0.0, g2 = 0.0;
-        for (int p = 0; p < RT_NP; p++) {
-            if (held) {
-                g1 += c->G[k][p][0][0] * u[0][p];
-                g2 += c->G[k][p][0][1] * u[0][p];
+    /* the blocks of each active fit in turn (activate appends them fit by fit), its outputs
+     * summed in locals that stay in registers: the same sums, in the same order */
+    for (int r = 0, k = 0; r < m->n_models; r++) {
+        double yr[RT_NP], vr[RT_NP];
+        for (int p = 0; p < RT_NP; p++)
+            yr[p] = vr[p] = 0.0;
+        for (; k < m->n_blk && m->blk[k].model == r; k++) {
+            const rt_blk *e = &m->blk[k];
+            const rt_block *b = e->b;
+            const int i = e->i;
+            double g1 = 0.0, g2 = 0.0;
+            for (int p = 0; p < RT_NP && !(held && rest); p++) {   /* rest: the free response */
+                if (held) {
+                    g1 += c->G[k][p][0][0] * u[0][p];
+                    g2 += c->G[k][p][0][1] * u[0][p];
+                } else {
+                    g1 += c->G[k][p][0][0] * u[0][p] + c->G[k][p][1][0] * u[1][p]
+                        + c->G[k][p][2][0] * u[2][p] + c->G[k][p][3][0] * u[3][p];
+                    g2 += c->G[k][p][0][1] * u[0][p] + c->G[k][p][1][1] * u[1][p]
+                        + c->G[k][p][2][1] * u[2][p] + c->G[k][p][3][1] * u[3][p];
+                }
+            }
+            if (b->two) {
+                double x1 = m->d.x[i], x2 = m->d.x[i + 1];
+                double n1 = c->E[k][0] * x1 - c->E[k][1] * x2 + g1;
+                double n2 = c->E[k][0] * x2 + c->E[k][1] * x1 + g2;
+                m->d.x[i] = n1;
+                m->d.x[i + 1] = n2;
+                for (int p = 0; p < RT_NP; p++) {
+                    yr[p] += b->C1[p] * n1 + b->C2[p] * n2;
+                    vr[p] += e->CA[p][0] * n1 + e->CA[p][1] * n2;
+                }
             } else {
-                g1 += c->G[k][p][0][0] * u[0][p] + c->G[k][p][1][0] * u[1][p]
-                    + c->G[k][p][2][0] * u[2][p] + c->G[k][p][3][0] * u[3][p];
-                g2 += c->G[k][p][0][1] * u[0][p] + c->G[k][p][1][1] * u[1][p]
-                    + c->G[k][p][2][1] * u[2][p] + c->G[k][p][3][1] * u[3][p];
+                double n1 = c->E[k][0] * m->d.x[i] + g1;
+                m->d.x[i] = n1;
+                for (int p = 0; p < RT_NP; p++) {
+                    yr[p] += b->C1[p] * n1;
+                    vr[p] += e->CA[p][0] * n1;
+                }
             }
         }
-        if (b->two) {
-            double x1 = m->d.x[i], x2 = m->d.x[i + 1];
-            double n1 = c->E[k][0] * x1 - c->E[k][1] * x2 + g1;
-            double n2 = c->E[k][0] * x2 + c->E[k][1] * x1 + g2;
-            m->d.x[i] = n1;
-            m->d.x[i + 1] = n2;
-            for (int p = 0; p < RT_NP; p++) {
-                y[r][p] += b->C1[p] * n1 + b->C2[p] * n2;
-                v[r][p] += e->CA[p][0] * n1 + e->CA[p][1] * n2;
-            }
-        } else {
-            double n1 = c->E[k][0] * m->d.x[i] + g1;
-            m->d.x[i] = n1;
-            for (int p = 0; p < RT_NP; p++) {
-                y[r][p] += b->C1[p] * n1;
-                v[r][p] += e->CA[p][0] * n1;
-            }
-        }
+        for (int p = 0; p < RT_NP; p++)
+            y[r][p] = yr[p], v[r][p] = vr[p];
     }
     for (int p = 0; p < RT_NP; p++) {
         disp[p] = vel[p] = 0.0;

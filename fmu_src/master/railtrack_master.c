@@ -221,11 +221,15 @@ typedef struct {
 } rt_wheels;
 
 /* x = A^-1 b for the n x n matrix A (row-major, overwritten), Gaussian elimination with
- * partial pivoting; 0 when A is singular. */
+ * partial pivoting; 0 when A is singular. Each pivot's reciprocal is taken once and
+ * multiplied (the Newton steps it solves for agree with numpy.linalg.solve's to rounding:
+ * the Newton iteration converges to the same root). */
 static int solve_dense(double *A, double *b, long n)
 {
+    double inv[2 * RT_MAX_WHEELS];
     long i, j, c;
     for (c = 0; c < n; c++) {
+        double *const Ac = A + c * n;
         long piv = c;
         for (i = c + 1; i < n; i++)
             if (fabs(A[i * n + c]) > fabs(A[piv * n + c]))
@@ -234,17 +238,17 @@ static int solve_dense(double *A, double *b, long n)
             return 0;
         if (piv != c) {
             double tmp;
-            for (j = 0; j < n; j++) {
-                tmp = A[c * n + j], A[c * n + j] = A[piv * n + j], A[piv * n + j] = tmp;
+            for (j = c; j < n; j++) { /* the columns left of c are not read again */
+                tmp = Ac[j], Ac[j] = A[piv * n + j], A[piv * n + j] = tmp;
             }
             tmp = b[c], b[c] = b[piv], b[piv] = tmp;
         }
+        inv[c] = 1.0 / Ac[c];
         for (i = c + 1; i < n; i++) {
-            const double m = A[i * n + c] / A[c * n + c];
-            if (m == 0.0)
-                continue;
-            for (j = c; j < n; j++)
-                A[i * n + j] -= m * A[c * n + j];
+            double *const Ai = A + i * n;
+            const double m = Ai[c] * inv[c];
+            for (j = c + 1; j < n; j++)
+                Ai[j] -= m * Ac[j];
             b[i] -= m * b[c];
         }
     }
@@ -252,7 +256,7 @@ static int solve_dense(double *A, double *b, long n)
         double acc = b[i];
         for (j = i + 1; j < n; j++)
             acc -= A[i * n + j] * b[j];
-        b[i] = acc / A[i * n + i];
+        b[i] = acc * inv[i];
     }
     return 1;
 }
@@ -287,7 +291,9 @@ RT_EXPORT long rt_wheels_run(const rt_fmu *f, const rt_wheels *k, long k0, long 
     double pq[2 * RT_MAX_WHEELS], y[2 * RT_MAX_WHEELS], f1[2 * RT_MAX_WHEELS];
     double z[2 * RT_MAX_WHEELS], R[2 * RT_MAX_WHEELS], ds[RT_MAX_WHEELS];
     double J[4 * RT_MAX_WHEELS * RT_MAX_WHEELS], a[4 * RT_MAX_WHEELS];
+    double d2[RT_MAX_WHEELS], d3[RT_MAX_WHEELS]; /* 2nd, 3rd force derivatives at the start */
     long kk, i, j, c, it;
+    int extrapolate = 0; /* d2, d3 from the previous step (not at a call's first step) */
     if (N < 1 || N > RT_MAX_WHEELS)
         return k0;
     for (kk = k0; kk < k1; kk++) {
@@ -321,8 +327,16 @@ RT_EXPORT long rt_wheels_run(const rt_fmu *f, const rt_wheels *k, long k0, long 
             z[N + j] = dv[j] - out[N + j] + dr_nodes[(kk + 1) * N + j];
         }
         affine(k->L0, z, f0, pq, n2);
-        for (j = 0; j < N; j++)
-            y[j] = F[j], y[N + j] = G[j];
+        /* Newton from the previous step's cubic continued over this one (the Python loop
+         * starts from the previous forces: the same root, to rounding, in fewer steps) */
+        for (j = 0; j < N; j++) {
+            if (extrapolate) {
+                y[j] = F[j] + h * (G[j] + h * (0.5 * d2[j] + h * d3[j] / 6.0));
+                y[N + j] = G[j] + h * (d2[j] + 0.5 * h * d3[j]);
+            } else {
+                y[j] = F[j], y[N + j] = G[j];
+            }
+        }
         for (it = 0; it < 60 && !converged; it++) {
             for (j = 0; j < N; j++)
                 f1[j] = y[j] - Q, f1[N + j] = y[N + j];
@@ -330,7 +344,7 @@ RT_EXPORT long rt_wheels_run(const rt_fmu *f, const rt_wheels *k, long k0, long 
             for (j = 0; j < N; j++) {
                 const double dd = z[N + j];
                 ds[j] = sqrt(z[j] > 0.0 ? z[j] : 0.0);
-                R[j] = y[j] - C_c * pow(ds[j], 3);
+                R[j] = y[j] - C_c * (ds[j] * ds[j] * ds[j]);
                 R[N + j] = y[N + j] - 1.5 * C_c * ds[j] * dd;
             }
             for (i = 0; i < n2; i++)
@@ -399,11 +413,14 @@ RT_EXPORT long rt_wheels_run(const rt_fmu *f, const rt_wheels *k, long k0, long 
             dwv[j] = out[N + j];
             F[j] = y[j] > 0.0 ? y[j] : 0.0;
             G[j] = y[N + j];
+            d2[j] = a[2 * N + j] + h * a[3 * N + j];
+            d3[j] = a[3 * N + j];
             if (F[j] > *fmax)
                 *fmax = F[j];
             if (F[j] < *fmin)
                 *fmin = F[j];
         }
+        extrapolate = 1;
     }
     return kk;
 }
@@ -437,8 +454,18 @@ static int format_g12(double v, char *out)
     if (isinf(v))
         return snprintf(out, 32, "%.12g", v);
     a = fabs(v);
-    frexp(a, &e); /* a in [2^(e-1), 2^e): the decimal exponent within one, corrected below */
-    e = (int)floor((e - 1) * 0.30102999566398120);
+    {
+        /* the binary exponent from the bits (frexp and floor are library calls: this runs
+         * for every value of the table); a subnormal goes to snprintf below (p > 22) */
+        uint64_t bits;
+        memcpy(&bits, &a, sizeof bits);
+        e = (int)(bits >> 52) - 1023; /* a in [2^e, 2^(e+1)) */
+        if (e < -1022)
+            return snprintf(out, 32, "%.12g", v);
+        /* floor(e log10 2) within one for |e| <= 1100 (78913 / 2^18 = log10 2 to 2e-7), the
+         * decimal exponent then corrected below */
+        e = e >= 0 ? (e * 78913) >> 18 : -((-e * 78913 + 262143) >> 18);
+    }
     for (tries = 0; tries < 3; tries++) {
         p = 11 - e;
         if (p > 22 || p < -22)
@@ -452,7 +479,7 @@ static int format_g12(double v, char *out)
             e -= 1;
             continue;
         }
-        fl = floor(scaled);
+        fl = (double)(long long)scaled; /* floor: 1e11 <= scaled < 1e12 */
         if (fabs(scaled - fl - 0.5) <= 0x1p-12) /* two ulps of any scaled < 2^40 */
             return snprintf(out, 32, "%.12g", v);
         n = scaled - fl > 0.5 ? fl + 1.0 : fl;
@@ -465,10 +492,20 @@ static int format_g12(double v, char *out)
     if (tries == 3)
         return snprintf(out, 32, "%.12g", v);
     {
-        long long m = (long long)n;
-        for (i = 11; i >= 0; i--) {
-            digits[i] = (char)('0' + m % 10);
-            m /= 10;
+        /* two digits at a time; the halves of n < 10^12 fit 32-bit arithmetic */
+        static const char pairs[201] =
+            "00010203040506070809101112131415161718192021222324252627282930313233343536373839"
+            "40414243444546474849505152535455565758596061626364656667686970717273747576777879"
+            "8081828384858687888990919293949596979899";
+        const long long m = (long long)n;
+        uint32_t hi = (uint32_t)(m / 1000000), lo = (uint32_t)(m % 1000000);
+        for (i = 10; i >= 6; i -= 2) {
+            memcpy(digits + i, pairs + 2 * (lo % 100), 2);
+            lo /= 100;
+        }
+        for (i = 4; i >= 0; i -= 2) {
+            memcpy(digits + i, pairs + 2 * (hi % 100), 2);
+            hi /= 100;
         }
     }
     for (last = 11; last > 0 && digits[last] == '0'; last--)

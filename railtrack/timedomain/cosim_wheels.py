@@ -348,11 +348,12 @@ def resolve_bogie_fmu(params, positions, spec="python", progress=None):
     path = (default_out(positions) / FMU_NAME if spec == "python" else
             default_out(positions) / f"{NATIVE2_NAME}.fmu" if spec == "native" else Path(spec))
     ident = _bogie_identity(path) if path.exists() else None
-    if ident is not None and ident[0] == params.digest and np.allclose(
-            ident[1], positions, rtol=0, atol=1e-9) and (
-                spec not in ("python", "native") or built_from_current_sources(path)):
+    same = ident is not None and ident[0] == params.digest and np.allclose(
+        ident[1], positions, rtol=0, atol=1e-9)
+    if same and (spec not in ("python", "native") or built_from_current_sources(path)):
         return path
-    if spec != "python" and path.exists():
+    # the cached FMU of this layout built from older model sources: rebuilt below
+    if spec != "python" and path.exists() and not (same and spec == "native"):
         what = ("a multi-port FMU for other parameters or wheel positions" if ident else
                 "not a multi-port FMU built by railtrack")
         raise ParameterError(f"--fmu {path} is {what}; refusing to use or overwrite it "

@@ -229,8 +229,9 @@ def _ramped(roughness, ramp, delay=0.0):
         if ramp > 0:
             tr = t + delay
             inside = tr < ramp
-            w = np.where(inside, 0.5 * (1 - np.cos(np.pi * tr / ramp)), 1.0)
-            dw = np.where(inside, 0.5 * np.pi / ramp * np.sin(np.pi * tr / ramp), 0.0)
+            w, dw = np.ones(t.shape), np.zeros(t.shape)  # the cosines of the ramp only
+            w[inside] = 0.5 * (1 - np.cos(np.pi * tr[inside] / ramp))
+            dw[inside] = 0.5 * np.pi / ramp * np.sin(np.pi * tr[inside] / ramp)
             r, dr = r * w, dr * w + r * dw
         return r, dr
     return at

@@ -315,10 +315,19 @@ def bogie_largest_step(ss, wheel_mass, k_contact, f_top, positions, speed, toler
     """:func:`largest_step` of the N-wheel hermite scheme."""
     freqs = np.array([f_top]) if f_low is None else np.geomspace(f_low, f_top, 12)
     for h in R10_STEPS[::-1]:
-        if f_top >= 0.5 / h or bogie_spectral_radius(ss, wheel_mass, k_contact, h) >= 1:
+        if f_top >= 0.5 / h:
             continue
-        if bogie_step_error(ss, wheel_mass, k_contact, h, freqs, positions, speed).max() \
-                <= tolerance:
+        # the same choice as "stable, then within the tolerance", cheaper: the error at the
+        # top frequency (where it is largest) first, the eigenvalues (the dearest part) only
+        # of the step that holds the tolerance
+        try:
+            if bogie_step_error(ss, wheel_mass, k_contact, h, freqs[-1:], positions,
+                                speed).max() > tolerance or bogie_step_error(
+                    ss, wheel_mass, k_contact, h, freqs, positions, speed).max() > tolerance:
+                continue
+        except np.linalg.LinAlgError:  # a pole of the step map on the unit circle: unstable
+            continue
+        if bogie_spectral_radius(ss, wheel_mass, k_contact, h) < 1:
             return float(h)
     raise ParameterError(f"--tolerance {tolerance} cannot be met at {f_top:.6g} Hz by the "
                          f"hermite scheme for several wheels with any step from "

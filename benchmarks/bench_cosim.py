@@ -228,6 +228,84 @@ def issue25(duration=10.0, kmh=160.0):
     print("|---|---|---|---|")
     for N, wall in ((1, whole["auto"]), *whole_n.items()):
         print(f"| {N} | {wall:.3f} | {duration / wall:.1f} | {wall / whole['auto']:.2f} |")
+    breakdown(4, duration, kmh)
+
+
+def _parts():
+    """``(owner, name, label, factory)`` of the parts of the several-wheel ``simulate``
+    command, each looked up where the command calls it; ``factory``: what it returns is
+    timed (the compiled steps, the roughness at the nodes)."""
+    from railtrack.cli import checks
+    from railtrack.timedomain import compiled, cosim, cosim_wheels, tracks
+    return ((cosim_wheels, "check_step_wheels", "step choice and guard rails (N-wheel step "
+             "maps)", False),
+            (cosim, "open_track_fmu", "FMU unpacked and instantiated", False),
+            (cosim_wheels, "_delayed_roughness", "roughness of every wheel at the nodes", True),
+            (compiled, "wheels_master", "loop: FMI calls and master (compiled)", True),
+            (checks, "check_rail_deflection", "rail deflection check", False),
+            (compiled, "write_csv", "output: CSV", False),
+            (tracks.TrackFMU, "close", "FMU freed, unpacked files removed", False))
+
+
+def breakdown(N, duration, kmh, repeat=5):
+    """Where the time of the ``N``-wheel command goes, best of ``repeat`` per part: each part
+    of :func:`_parts` timed where the command calls it, the rest (parsing, parameters,
+    identification, sidecar, ...) by difference."""
+    from railtrack.cli import main
+    spent, saved = {}, []
+
+    def timed(label, fn):
+        def run(*a, **k):
+            t0 = time.perf_counter()
+            try:
+                return fn(*a, **k)
+            finally:
+                spent[label] = spent.get(label, 0.0) + time.perf_counter() - t0
+        return run
+
+    def made(label, fn):  # a factory whose product is timed
+        def make(*a, **k):
+            got = fn(*a, **k)
+            if isinstance(got, tuple):  # wheels_master: (factory of the loop, note)
+                return ((lambda *b, **c: timed(label, got[0](*b, **c))) if got[0] else None,
+                        *got[1:])
+            return timed(label, got)
+        return make
+
+    for owner, name, label, factory in _parts():
+        fn = getattr(owner, name)
+        saved.append((owner, name, fn))
+        setattr(owner, name, made(label, fn) if factory else timed(label, fn))
+    best = {}
+    try:
+        with tempfile.TemporaryDirectory() as tmp, contextlib.redirect_stdout(
+                io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+            argv = ["simulate", "--pad", "medium", "--fmu", "native", "--roughness", "random",
+                    "--speed", f"{kmh:g}", "--duration", f"{duration:g}", "--out",
+                    str(Path(tmp) / "b.csv"), "--json", "--wheels", str(N), "--spacing", "2.5"]
+            main(argv)
+            for _ in range(repeat):
+                stepmap._MAPS.clear()
+                spent.clear()
+                t0 = time.perf_counter()
+                main(argv)
+                spent["whole"] = time.perf_counter() - t0
+                spent["rest (parsing, parameters, sidecar, ...)"] = spent["whole"] - sum(
+                    v for k, v in spent.items() if k != "whole")
+                for k, v in spent.items():
+                    best[k] = min(best.get(k, v), v)
+    finally:
+        for owner, name, fn in saved:
+            setattr(owner, name, fn)
+    print(f"\n{N} wheels, whole command beyond start-up, where the time goes (best of "
+          f"{repeat} per part):")
+    print("| part | s | share |")
+    print("|---|---|---|")
+    for k, v in best.items():
+        if k != "whole":
+            print(f"| {k} | {v:.4f} | {v / best['whole']:.0%} |")
+    print(f"| whole command | {best['whole']:.3f} | {duration / best['whole']:.1f}x real "
+          "time |")
 
 
 if __name__ == "__main__":

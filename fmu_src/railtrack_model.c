@@ -261,6 +261,8 @@ static void activate(rt_instance *m)
                     for (int q = 0; q < RT_NP; q++)
                         m->CB[s][p][q] += b->C1[p] * b->B1[q];
                 }
+                e->CAt[0][p] = e->CA[p][0];
+                e->CAt[1][p] = e->CA[p][1];
             }
         }
         off += f->order;
@@ -705,14 +707,14 @@ int rt_do_step(rt_instance *m, double t, double h)
                 m->d.x[i + 1] = n2;
                 for (int p = 0; p < RT_NP; p++) {
                     yr[p] += b->C1[p] * n1 + b->C2[p] * n2;
-                    vr[p] += e->CA[p][0] * n1 + e->CA[p][1] * n2;
+                    vr[p] += e->CAt[0][p] * n1 + e->CAt[1][p] * n2;
                 }
             } else {
                 double n1 = c->E[k][0] * m->d.x[i] + g1;
                 m->d.x[i] = n1;
                 for (int p = 0; p < RT_NP; p++) {
                     yr[p] += b->C1[p] * n1;
-                    vr[p] += e->CA[p][0] * n1;
+                    vr[p] += e->CAt[0][p] * n1;
                 }
             }
         }

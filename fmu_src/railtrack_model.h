@@ -126,6 +126,7 @@ typedef struct {
     int model;                         /* active fit it belongs to */
     int i;                             /* its first state in rt_data.x */
     double CA[RT_NP][2];               /* C A of its states: rail velocity, per port */
+    double CAt[2][RT_NP];              /* the same, by state: contiguous over the ports */
 } rt_blk;
 
 typedef struct {

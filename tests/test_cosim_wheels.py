@@ -136,3 +136,24 @@ def test_random_roughness_per_wheel_bands_match_coupled_frequency_domain(tmp_pat
     worst = float(np.abs(diff).max())
     assert worst <= 0.5, f"per-wheel band difference up to {worst:.3f} dB"
     assert doc["max_abs_difference_db_31_5_630"] == pytest.approx(worst, rel=1e-12, abs=0)
+
+
+@pytest.mark.parametrize("f_top, f_low, tolerance", [(350.0, None, 0.02), (1000.0, 20.0, 0.01)])
+def test_step_choice_is_the_largest_stable_step_within_the_tolerance(params, f_top, f_low,
+                                                                     tolerance):
+    """:func:`stepmap.bogie_largest_step` (the error first, the eigenvalues of the one step
+    that holds the tolerance) against every R10 step tried in turn: below Nyquist, spectral
+    radius < 1 (eigenvalues taken here), error within the tolerance. At 350 Hz and 2 % the
+    step 1.25e-3 s holds the tolerance (1.1 %) but is unstable (spectral radius 1.15, between
+    two stable steps): 1e-3 s is the answer."""
+    from railtrack.timedomain.cosim_wheels import _fit_model
+    ss = _fit_model(params, X)
+    M, k = params.wheel_mass, float(contact_stiffness(params.contact_constant, params.load))
+    freqs = np.array([f_top]) if f_low is None else np.geomspace(f_low, f_top, 12)
+    want = next(float(h) for h in stepmap.R10_STEPS[::-1] if f_top < 0.5 / h
+                and np.abs(np.linalg.eigvals(stepmap.bogie_step_map(ss, M, k, h)[0])).max() < 1
+                and stepmap.bogie_step_error(ss, M, k, h, freqs, X, 44.4).max() <= tolerance)
+    stepmap._MAPS.clear()
+    assert stepmap.bogie_largest_step(ss, M, k, f_top, X, 44.4, tolerance, f_low) == want
+    if f_low is None:
+        assert want == 1e-3

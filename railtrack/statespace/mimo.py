@@ -12,6 +12,7 @@ fall between samples); between them the smallest eigenvalue keeps its sign, so o
 evaluation per interval decides it, and ``D_Φ = 2 sym(C B)`` decides ω → ∞.
 """
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 from scipy.linalg import eigvals
@@ -41,9 +42,15 @@ class MatrixStateSpace(StateSpace):
     def __call__(self, s):
         """Transfer matrix at complex frequencies ``s`` (rad/s): shape ``s.shape + (N, N)``."""
         s = np.asarray(s, dtype=complex)
-        lam, V = np.linalg.eig(self.A)
-        Cm, Bm = self.C @ V, np.linalg.solve(V, self.B)
+        lam, Cm, Bm = self._modal
         return np.einsum("ik,...k,kj->...ij", Cm, 1.0 / (s[..., None] - lam), Bm) + self.D
+
+    @cached_property
+    def _modal(self):
+        """Eigenvalues of ``A`` and ``C``, ``B`` in its eigenvectors' coordinates (made once:
+        the step choice evaluates the model at a few frequencies per candidate step)."""
+        lam, V = np.linalg.eig(self.A)
+        return lam, self.C @ V, np.linalg.solve(V, self.B)
 
     @property
     def static_gain(self):

@@ -655,7 +655,7 @@ static void sched_end(rt_instance *m, double h)
 int rt_do_step(rt_instance *m, double t, double h)
 {
     const rt_coeffs *c;
-    double u[4][RT_NP], y[RT_MODELS][RT_NP], v[RT_MODELS][RT_NP];
+    double u[4][RT_NP], ub[RT_NP][4][2], y[RT_MODELS][RT_NP], v[RT_MODELS][RT_NP];
     double x0[RT_NX_ALL], disp[RT_NP], vel[RT_NP];
     int held = 1, rest = 1, s = check_step(m, t, h);
     if (s != RT_OK)
@@ -676,6 +676,8 @@ int rt_do_step(rt_instance *m, double t, double h)
             if (u[k][p] != 0.0)
                 held = 0;
         }
+        for (int k = 0; k < 4; k++)   /* each input twice: the lanes of the gains' (re, im) */
+            ub[p][k][0] = ub[p][k][1] = u[k][p];
     }
     /* the blocks of each active fit in turn (activate appends them fit by fit), its outputs
      * summed in locals that stay in registers: the same sums, in the same order */
@@ -687,18 +689,18 @@ int rt_do_step(rt_instance *m, double t, double h)
             const rt_blk *e = &m->blk[k];
             const rt_block *b = e->b;
             const int i = e->i;
-            double g1 = 0.0, g2 = 0.0;
-            for (int p = 0; p < RT_NP && !(held && rest); p++) {   /* rest: the free response */
-                if (held) {
-                    g1 += c->G[k][p][0][0] * u[0][p];
-                    g2 += c->G[k][p][0][1] * u[0][p];
-                } else {
-                    g1 += c->G[k][p][0][0] * u[0][p] + c->G[k][p][1][0] * u[1][p]
-                        + c->G[k][p][2][0] * u[2][p] + c->G[k][p][3][0] * u[3][p];
-                    g2 += c->G[k][p][0][1] * u[0][p] + c->G[k][p][1][1] * u[1][p]
-                        + c->G[k][p][2][1] * u[2][p] + c->G[k][p][3][1] * u[3][p];
-                }
+            double g[2] = {0.0, 0.0}, g1, g2;
+            if (!held) {   /* (re, im) side by side: the same sums, two lanes */
+                for (int p = 0; p < RT_NP; p++)
+                    for (int q = 0; q < 2; q++)
+                        g[q] += c->G[k][p][0][q] * ub[p][0][q] + c->G[k][p][1][q] * ub[p][1][q]
+                            + c->G[k][p][2][q] * ub[p][2][q] + c->G[k][p][3][q] * ub[p][3][q];
+            } else if (!rest) {   /* rest: the free response, no input term */
+                for (int p = 0; p < RT_NP; p++)
+                    for (int q = 0; q < 2; q++)
+                        g[q] += c->G[k][p][0][q] * ub[p][0][q];
             }
+            g1 = g[0], g2 = g[1];
             if (b->two) {
                 double x1 = m->d.x[i], x2 = m->d.x[i + 1];
                 double n1 = c->E[k][0] * x1 - c->E[k][1] * x2 + g1;

@@ -10,7 +10,9 @@ Then (issue 25) the one-wheel ``simulate`` command (native FMU, random roughness
 10 s, the chosen step 2e-4 s) broken down: the loop (FMI calls and master), the roughness
 synthesis, the output, and the whole command beyond start-up, each with the compiled master
 (:mod:`railtrack.timedomain.compiled`) and with the Python loop measured in the same run as
-the baseline; then the real-time factor of one, two and four wheels (2.5 m apart).
+the baseline; then the real-time factor of one, two and four wheels (2.5 m apart), and
+where the time of the four-wheel command goes (step choice, FMU, roughness, loop, CSV, the
+rest by difference).
 
     python benchmarks/bench_cosim.py [--issue25-only]
 """

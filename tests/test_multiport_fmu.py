@@ -167,3 +167,31 @@ def test_native_multiport_matches_python_multiport(native_fmus, params):
     assert ports == [n for n in names_c if "[" in n and not n.startswith(("modal", "der("))]
     for kind in ("native", "native3"):
         assert validate_fmu(str(native_fmus[kind])) == [], kind
+
+
+def test_cached_native_fmu_from_older_sources_is_rebuilt(tmp_path, monkeypatch, params):
+    """``--fmu native`` with several wheels: the cached FMU of the layout built from other
+    model sources (an upgraded railtrack) is rebuilt from the current ones, not refused; a
+    file that is no railtrack FMU is still refused."""
+    import zipfile
+    from railtrack.errors import ParameterError
+    from railtrack.fmu import build
+    from railtrack.fmu.sources import built_from_current_sources
+    from railtrack.timedomain.cosim_wheels import resolve_bogie_fmu
+    monkeypatch.setattr(build, "default_out", lambda positions=None: tmp_path / "bogie")
+    path = resolve_bogie_fmu(params, X, "native")
+    assert built_from_current_sources(path)
+    old = path.with_name("old.fmu")  # the same FMU with an older copy of the model source
+    with zipfile.ZipFile(path) as src, zipfile.ZipFile(old, "w") as dst:
+        for item in src.infolist():
+            data = src.read(item)
+            if item.filename == "sources/railtrack_model.c":
+                data += b"\n/* an older model source */\n"
+            dst.writestr(item, data)
+    old.replace(path)
+    assert not built_from_current_sources(path)
+    assert resolve_bogie_fmu(params, X, "native") == path
+    assert built_from_current_sources(path)
+    path.write_bytes(b"not an FMU")
+    with pytest.raises(ParameterError, match="not a multi-port FMU built by railtrack"):
+        resolve_bogie_fmu(params, X, "native")

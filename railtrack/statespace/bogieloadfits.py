@@ -34,7 +34,7 @@ from ..frequency.multiwheel import bogie_receptance, solve_bogie_equilibrium
 from ..outputs import MARKER, write_json
 from .fits import BOGIE_PAD, FIT_BAND, _read_fit, bogie_layout, load_bogie_fit
 from .loadfits import (CHECK_F, FORMAT, LOAD_MIN, LoadFits, _hermite, _variant,
-                       load_fits_dir, summarise_check)
+                       load_fits_dir, refine_load_grid, summarise_check)
 from .mimo import MatrixStateSpace, fit_receptance_matrix, matrix_passivity
 
 __all__ = ["BLEND_TOL", "TRANSITION_XTOL", "bogie_load_fits_path", "bogie_transitions",
@@ -56,7 +56,6 @@ TRANSITION_XTOL = 1e-3
 """N: a layout change is located to this, or as close as the equilibrium solver resolves
 (it refuses zones shorter than 5 mm, which exist within a few N of a change)."""
 _SCAN = 240  # loads of the scan for layout changes
-_CHECKPOINTS = (1 / 16, 1 / 2, 15 / 16)
 _LOAD_STEP = 100.0
 
 
@@ -224,46 +223,12 @@ def make_bogie_load_fits(params, positions, pad=BOGIE_PAD, tol=BLEND_TOL, progre
     below = {b: a for a, b in brackets}
     loads = sorted({lo, hi, float(params.load), *trans})
     pts = {F: _grid_point(params, pad, positions, F, base, below.get(F)) for F in loads}
-    unrefined = []  # intervals left above tol: [a, b, error]
-    i = 0
-    while i < len(loads) - 1:
-        a, b = loads[i], loads[i + 1]
-        o = _origin(trans, a)
-        ra, rb = np.sqrt(a - o), np.sqrt(b - o)
-        worst = 0.0
-        for x in _CHECKPOINTS:
-            F = o + (ra + x * (rb - ra)) ** 2
-            try:
-                alpha = _matrix(params, pad, _eq(params, pad, positions, F), CHECK_F)
-            except ConvergenceError:  # zones under 5 mm: no reference this close
-                continue
-            worst = max(worst, _blend_error(pts[a], pts[b], x, alpha))
-            if worst > tol:
-                break
-        if worst > tol and b - a < MIN_INTERVAL:
-            unrefined.append([a, b, worst])
-            worst = 0.0
-        if worst > tol:
-            if len(loads) >= max_points:
-                raise ConvergenceError(f"bogie load fits: more than {max_points} grid loads "
-                                       f"needed for a blend error of {tol:g}")
-            mid = float(o + ((ra + rb) / 2) ** 2)
-            if progress:
-                progress(f"  [{a:.7g}, {b:.7g}] N: blend error {worst:.2e}; adding {mid:.7g} N")
-            for x in (0.5, 0.75, 0.9):  # a load the equilibrium solver resolves
-                mid = float(o + (ra + x * (rb - ra)) ** 2)
-                try:
-                    pts[mid] = _grid_point(params, pad, positions, mid, base)
-                    break
-                except ConvergenceError:
-                    continue
-            else:
-                unrefined.append([a, b, worst])
-                i += 1
-                continue
-            loads.insert(i + 1, mid)
-        else:
-            i += 1
+    loads, pts, unrefined = refine_load_grid(
+        loads, pts, trans,
+        lambda F: _matrix(params, pad, _eq(params, pad, positions, F), CHECK_F),
+        lambda F: _grid_point(params, pad, positions, F, base), _blend_error, tol,
+        what="bogie load fits", max_points=max_points, skip_unresolved=True,
+        min_interval=MIN_INTERVAL, midpoints=(0.5, 0.75, 0.9), progress=progress)
     if progress:
         progress(f"bogie {bogie_layout(positions)}: {len(loads)} grid loads "
                  f"{lo:.6g}-{hi:.6g} N")

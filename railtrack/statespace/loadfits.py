@@ -58,7 +58,7 @@ from .siso import StateSpace, fit_receptance, passivity
 __all__ = ["LOAD_MIN", "BLEND_TOL", "FORMAT", "load_fits_dir", "transition_loads",
            "load_limit", "make_load_fits", "load_fit_document", "write_load_fits",
            "read_load_fits", "LoadFits", "dense_check", "blend_weights", "is_load_fits_file",
-           "check_load_fits_outputs"]
+           "check_load_fits_outputs", "refine_load_grid"]
 
 LOAD_MIN = 20e3
 """Lightest load served, N: below an empty freight wagon's wheel (about 30–40 kN) with a
@@ -300,6 +300,111 @@ def _blend_error(ea, eb, lam, alpha):
     return float(np.max(np.abs(resp / alpha - 1)))
 
 
+def refine_load_grid(loads, points, transitions, reference, grid_point, blend_error, tol, *,
+                     what="load fits", max_points=200, skip_unresolved=False,
+                     min_interval=None, midpoints=None, progress=None):
+    """Bisect the intervals of a load grid until the blend meets ``tol`` at checkpoints.
+
+    The refinement loop of the one-wheel (:func:`make_load_fits`) and the bogie
+    (:func:`railtrack.statespace.bogieloadfits.make_bogie_load_fits`) load fits. Interval
+    ``[a, b]`` with origin ``o`` (the highest transition load at or below ``a``) is checked
+    at the blend weights x = 1/16, 1/2 and 15/16, i.e. at the loads ``o + (sqrt(a - o) +
+    x (sqrt(b - o) - sqrt(a - o)))^2``; while the error there exceeds ``tol``, a grid load
+    is inserted at the midpoint in ``sqrt(F - o)``.
+
+    Parameters
+    ----------
+    loads : sequence of float
+        Initial grid loads, N, increasing.
+    points : dict
+        Grid entry per load of ``loads`` (JSON-ready, what ``blend_error`` takes).
+    transitions : sequence of float
+        Transition loads, N: the origin of an interval is the highest one at or below
+        its lower end (0 without one).
+    reference : callable
+        ``reference(F)``: the analytical receptance at the load ``F`` (N) over
+        :data:`CHECK_F`, what ``blend_error`` compares with.
+    grid_point : callable
+        ``grid_point(F)``: a new grid entry at the load ``F`` (N).
+    blend_error : callable
+        ``blend_error(entry_a, entry_b, lam, alpha)``: error of the blend with weight
+        ``lam`` against ``alpha`` (dimensionless).
+    tol : float
+        Target of ``blend_error`` (dimensionless).
+    what : str
+        Name of the fits in the :class:`ConvergenceError` raised past ``max_points``.
+    max_points : int
+        Most grid loads allowed.
+    skip_unresolved : bool
+        Skip a checkpoint whose ``reference`` raises :class:`ConvergenceError` (a load
+        the equilibrium solver does not resolve) instead of raising it.
+    min_interval : float, optional
+        N: an interval shorter than this that fails ``tol`` is not split but recorded as
+        unrefined.
+    midpoints : sequence of float, optional
+        Blend weights at which a new grid load is tried in turn, the next one when
+        ``grid_point`` raises :class:`ConvergenceError`; an interval where all fail is
+        recorded as unrefined. Default: only the midpoint, errors raised.
+    progress : callable, optional
+        Called with a line per interval split.
+
+    Returns
+    -------
+    loads : list of float
+        The refined grid loads, N, increasing.
+    points : dict
+        Grid entry per load of ``loads``.
+    unrefined : list
+        ``[a, b, error]`` of the intervals left above ``tol`` (N, N, dimensionless).
+    """
+    loads, points, unrefined = list(loads), dict(points), []
+    i = 0
+    while i < len(loads) - 1:
+        a, b = loads[i], loads[i + 1]
+        o = _origin(transitions, a)
+        ra, rb = np.sqrt(a - o), np.sqrt(b - o)
+        worst = 0.0
+        for x in _CHECKPOINTS:
+            F = o + (ra + x * (rb - ra)) ** 2
+            try:
+                alpha = reference(F)
+            except ConvergenceError:  # zones under 5 mm: no reference this close
+                if not skip_unresolved:
+                    raise
+                continue
+            worst = max(worst, blend_error(points[a], points[b], x, alpha))
+            if worst > tol:
+                break
+        if worst > tol and min_interval is not None and b - a < min_interval:
+            unrefined.append([a, b, worst])
+            worst = 0.0
+        if worst > tol:
+            if len(loads) >= max_points:
+                raise ConvergenceError(f"{what}: more than {max_points} grid loads "
+                                       f"needed for a blend error of {tol:g}")
+            mid = float(o + ((ra + rb) / 2) ** 2)
+            if progress:
+                progress(f"  [{a:.7g}, {b:.7g}] N: blend error {worst:.2e}; adding {mid:.7g} N")
+            if midpoints is None:
+                points[mid] = grid_point(mid)
+            else:
+                for x in midpoints:  # a load the equilibrium solver resolves
+                    mid = float(o + (ra + x * (rb - ra)) ** 2)
+                    try:
+                        points[mid] = grid_point(mid)
+                        break
+                    except ConvergenceError:
+                        continue
+                else:
+                    unrefined.append([a, b, worst])
+                    i += 1
+                    continue
+            loads.insert(i + 1, mid)
+        else:
+            i += 1
+    return loads, points, unrefined
+
+
 def make_load_fits(params, pad, tol=BLEND_TOL, base=None, progress=None, max_points=200,
                    check_loads=None):
     """Grid fits of one pad, refined until the blend meets ``tol``; returns the document.
@@ -312,27 +417,10 @@ def make_load_fits(params, pad, tol=BLEND_TOL, base=None, progress=None, max_poi
     trans = [t for t in transition_loads(params, pad) if lo < t < hi]
     loads = sorted({lo, hi, float(params.load), *trans})
     pts = {F: _grid_point(params, pad, F, base) for F in loads}
-    i = 0
-    while i < len(loads) - 1:
-        a, b = loads[i], loads[i + 1]
-        o = _origin(trans, a)
-        ra, rb = np.sqrt(a - o), np.sqrt(b - o)
-        worst = 0.0
-        for x in _CHECKPOINTS:
-            F = o + (ra + x * (rb - ra)) ** 2
-            alpha = _causal(params, pad, _equilibrium(params, pad, F), CHECK_F)
-            worst = max(worst, _blend_error(pts[a], pts[b], x, alpha))
-            if worst > tol:
-                break
-        if worst > tol:
-            if len(loads) >= max_points:
-                raise ConvergenceError(f"load fits of pad {pad!r}: more than {max_points} "
-                                       f"grid loads needed for a blend error of {tol:g}")
-            mid = float(o + ((ra + rb) / 2) ** 2)
-            pts[mid] = _grid_point(params, pad, mid, base)
-            loads.insert(i + 1, mid)
-        else:
-            i += 1
+    loads, pts, _ = refine_load_grid(
+        loads, pts, trans, lambda F: _causal(params, pad, _equilibrium(params, pad, F), CHECK_F),
+        lambda F: _grid_point(params, pad, F, base), _blend_error, tol,
+        what=f"load fits of pad {pad!r}", max_points=max_points)
     if progress:
         progress(f"{pad}: {len(loads)} grid loads {lo:.6g}-{hi:.6g} N")
     doc = {

@@ -171,8 +171,8 @@ class Slave(Instance):
 class Bay(Instance):
     """A bay FMU instance: the wheel at ``position`` moving at ``speed``."""
 
-    def __init__(self, unzipped, kind, start=None):
-        super().__init__(unzipped, kind, start, name="bay")
+    def __init__(self, unzipped, kind, start=None, logging=False):
+        super().__init__(unzipped, kind, start, name="bay", logging=logging)
 
     def step(self, h, force, rates=(0.0, 0.0, 0.0), position=0.0, speed=0.0):
         return self.advance(h, {"contact_force": force, **dict(zip(RATES, rates)),

@@ -238,13 +238,15 @@ def test_bad_start_values_fail_fmpy_simulate(fmus, kind, start, needle):
 @pytest.mark.parametrize("kind", ["native", "native3"])
 @pytest.mark.parametrize("what,needle", [("nan_position", "wheel_position input"),
                                          ("gap", "does not start where")])
-def test_refused_step_is_a_discard_and_the_instance_goes_on(unzipped, kind, what, needle):
-    s, ref = Bay(unzipped, kind), Bay(unzipped, kind)
+def test_refused_step_is_a_discard_and_the_instance_goes_on(unzipped, capfd, kind, what,
+                                                            needle):
+    s, ref = Bay(unzipped, kind, logging=True), Bay(unzipped, kind)
     s.step(1e-4, Q + 2e3, position=0.01, speed=20.0), ref.step(1e-4, Q + 2e3, position=0.01,
                                                              speed=20.0)
     s.set("wheel_position", np.nan if what == "nan_position" else 0.012)
     with pytest.raises(Exception, match="status 2"):
         s.fmu.doStep(s.t + (1e-3 if what == "gap" else 0.0), 1e-4)
+    assert needle in "".join(capfd.readouterr())  # the reason is logged
     assert s.step(1e-4, Q, position=0.012, speed=20.0) == ref.step(1e-4, Q, position=0.012,
                                                                    speed=20.0)
     s.close(), ref.close()

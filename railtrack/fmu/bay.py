@@ -22,10 +22,7 @@ in a bay FMU's sources that name is a generated one-line header including
 """
 import hashlib
 import json
-import os
-import shutil
 import tempfile
-import uuid
 import zipfile
 from pathlib import Path
 from xml.sax.saxutils import escape
@@ -293,16 +290,6 @@ def _documentation(version, docs):
             f"<th>description</th></tr>{rows}</table></body></html>")
 
 
-def _pack(root, out, ident):
-    """Zip the FMU folder ``root`` into ``out/<ident>.fmu`` (moved into place when whole)."""
-    archive = root.parent / f"{ident}.fmu"
-    with zipfile.ZipFile(archive, "w", zipfile.ZIP_DEFLATED) as z:
-        for path in sorted(root.rglob("*")):
-            if path.is_file():
-                z.write(path, path.relative_to(root).as_posix())
-    return _move(archive, out / f"{ident}.fmu")
-
-
 def build_bay_native(out, docs, src_dir, version="2.0", cross=True, params=None):
     """Build the native bay FMU for FMI ``version`` into folder ``out``; returns its path.
 
@@ -311,31 +298,18 @@ def build_bay_native(out, docs, src_dir, version="2.0", cross=True, params=None)
     src_dir = Path(src_dir)
     ident = BAY2_NAME if version == "2.0" else BAY3_NAME
     sources = C_SOURCES[version]
-    missing = [f for f in sources + HEADERS if not (src_dir / f).is_file()]
-    if missing:
-        raise RailtrackError(f"bay FMU sources missing in {src_dir}: {', '.join(missing)}")
-    code = b"".join((src_dir / f).read_bytes() for f in sources + HEADERS)
-    seed = hashlib.sha256(code + json.dumps(
+    code = native.checked_sources(src_dir, sources + HEADERS, "bay FMU")
+    guid2, guid3 = native.guids(hashlib.sha256(code + json.dumps(
         [[d["pad"], d["beam"], d["A"], d["B"], d["C"], d["knots_u"], d["static_deflection"],
-          d["static_load"], d["bay"]] for d in docs]).encode())
-    guid2 = "{" + str(uuid.UUID(bytes=seed.digest()[:16])) + "}"
-    guid3 = "{" + str(uuid.UUID(bytes=seed.digest()[16:32])) + "}"
+          d["static_load"], d["bay"]] for d in docs]).encode()))
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="railtrack_bay_") as tmp:
         root = Path(tmp) / ident
         srcs = root / "sources"
-        srcs.mkdir(parents=True)
-        for f in sources + HEADERS:
-            shutil.copy2(src_dir / f, srcs / f)
+        native.stage_sources(srcs, src_dir, sources, HEADERS, version, ident)
         (srcs / SHIM_NAME).write_text(SHIM)
         (srcs / "railtrack_bay_fits.h").write_text(bay_header(docs, guid2, guid3))
-        hdr = native.fmi_header_dir()
-        for f in native.FMI_HEADERS[version]:
-            shutil.copy2(hdr / f, srcs / f)
-        if version == "3.0":
-            (srcs / "buildDescription.xml").write_text(
-                native.build_description(sources, BAY3_NAME))
         (root / "modelDescription.xml").write_text(
             bay_model_description(version, docs, guid2 if version == "2.0" else guid3,
                                   sources), encoding="utf-8")
@@ -345,15 +319,8 @@ def build_bay_native(out, docs, src_dir, version="2.0", cross=True, params=None)
         (root / "documentation").mkdir()
         (root / "documentation" / "index.html").write_text(_documentation(version, docs),
                                                            encoding="utf-8")
-        linux, win = native.PLATFORMS[version]
-        (root / "binaries" / linux).mkdir(parents=True)
-        native._compile(os.environ.get("CC", "cc"), [srcs / f for f in sources], [srcs],
-                        root / "binaries" / linux / f"{ident}.so", ["-fPIC"])
-        if cross and shutil.which(native.MINGW):
-            (root / "binaries" / win).mkdir(parents=True)
-            native._compile(native.MINGW, [srcs / f for f in sources], [srcs],
-                            root / "binaries" / win / f"{ident}.dll", ["-static-libgcc"])
-        return _pack(root, out, ident)
+        native.compile_binaries(root, srcs, sources, version, ident, cross)
+        return native.pack(root, out, ident)
 
 
 # ---- the three FMUs of a discrete build --------------------------------------------------
@@ -433,14 +400,7 @@ def _build_bay_python(out, docs, params):
                             real.set("max", "0.0")
                     data = ET.tostring(root, "UTF-8", xml_declaration=True)
                 dst.writestr(item, data)
-        return _move(final, out / final.name)
-
-
-def _move(src, target):
-    partial = target.with_suffix(".fmu.tmp")
-    shutil.move(str(src), str(partial))
-    partial.replace(target)
-    return target
+        return native.move_into_place(final, out / final.name)
 
 
 def build_bay_fmus(out=None, params_path=None, beam="euler-bernoulli", kinds=BAY_KINDS):

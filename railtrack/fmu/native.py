@@ -22,8 +22,6 @@ import zipfile
 from pathlib import Path
 from xml.sax.saxutils import escape
 
-import numpy as np
-
 from ..errors import RailtrackError
 from ..resources import scratch_dir
 from .ctables import (  # noqa: F401  (modal_blocks, pad_sets, ...: public here as before)
@@ -404,6 +402,68 @@ def fmi_header_dir():
     return Path(need("fmpy", "building the native FMUs").__path__[0]) / "c-code"
 
 
+def checked_sources(src_dir, files, what):
+    """The bytes of ``files`` in ``src_dir`` (what the GUIDs hash), or a RailtrackError
+    naming the missing ones (``what``: "native FMU", "bay FMU")."""
+    missing = [f for f in files if not (src_dir / f).is_file()]
+    if missing:
+        raise RailtrackError(f"{what} sources missing in {src_dir}: {', '.join(missing)}")
+    return b"".join((src_dir / f).read_bytes() for f in files)
+
+
+def guids(seed):
+    """The FMI 2.0 GUID and the FMI 3.0 instantiation token of a build, from the
+    ``hashlib.sha256`` of its sources and fits."""
+    return ("{" + str(uuid.UUID(bytes=seed.digest()[:16])) + "}",
+            "{" + str(uuid.UUID(bytes=seed.digest()[16:32])) + "}")
+
+
+def stage_sources(srcs, src_dir, sources, headers, version, ident):
+    """Copy ``sources`` and ``headers`` of ``src_dir`` and the FMI headers into the
+    archive's ``sources/`` folder ``srcs`` (created), with FMI 3.0's
+    ``buildDescription.xml`` of ``ident``."""
+    srcs.mkdir(parents=True)
+    for f in sources + headers:
+        shutil.copy2(src_dir / f, srcs / f)
+    hdr = fmi_header_dir()
+    for f in FMI_HEADERS[version]:
+        shutil.copy2(hdr / f, srcs / f)
+    if version == "3.0":
+        (srcs / "buildDescription.xml").write_text(build_description(sources, ident))
+
+
+def compile_binaries(root, srcs, sources, version, ident, cross=True):
+    """Compile ``sources`` (in ``srcs``) into ``binaries/`` of the FMU folder ``root``:
+    Linux always, Windows when :data:`MINGW` is on the PATH and ``cross``."""
+    linux, win = PLATFORMS[version]
+    (root / "binaries" / linux).mkdir(parents=True)
+    _compile(os.environ.get("CC", "cc"), [srcs / f for f in sources], [srcs],
+             root / "binaries" / linux / f"{ident}.so", ["-fPIC"])
+    if cross and shutil.which(MINGW):
+        (root / "binaries" / win).mkdir(parents=True)
+        _compile(MINGW, [srcs / f for f in sources], [srcs],
+                 root / "binaries" / win / f"{ident}.dll", ["-static-libgcc"])
+
+
+def move_into_place(src, target):
+    """Move the finished archive ``src`` to ``target`` through ``target.fmu.tmp``, so that
+    ``target`` is never a partial file."""
+    partial = target.with_suffix(".fmu.tmp")
+    shutil.move(str(src), str(partial))
+    partial.replace(target)
+    return target
+
+
+def pack(root, out, ident):
+    """Zip the FMU folder ``root`` into ``out/<ident>.fmu`` (moved into place when whole)."""
+    archive = root.parent / f"{ident}.fmu"
+    with zipfile.ZipFile(archive, "w", zipfile.ZIP_DEFLATED) as z:
+        for path in sorted(root.rglob("*")):
+            if path.is_file():
+                z.write(path, path.relative_to(root).as_posix())
+    return move_into_place(archive, out / f"{ident}.fmu")
+
+
 def build_native(out, docs, src_dir, version="2.0", cross=True, load_fits=None):
     """Build the native FMU for FMI ``version`` into folder ``out``; returns its path.
 
@@ -415,31 +475,20 @@ def build_native(out, docs, src_dir, version="2.0", cross=True, load_fits=None):
     src_dir = Path(src_dir)
     ident = NATIVE2_NAME if version == "2.0" else NATIVE3_NAME
     sources = C_SOURCES[version]
-    missing = [f for f in sources + HEADERS if not (src_dir / f).is_file()]
-    if missing:
-        raise RailtrackError(f"native FMU sources missing in {src_dir}: {', '.join(missing)}")
-    code = b"".join((src_dir / f).read_bytes() for f in sources + HEADERS)
+    code = checked_sources(src_dir, sources + HEADERS, "native FMU")
     sets = pad_sets(docs, load_fits)
-    seed = hashlib.sha256(code + repr([(s["load_min"], s["load_max"], s["origins"], [
-        (d["pad"], d["static_load"], d["A"], d["B"], d["C"], d["static_deflection"],
-         d.get("static_compliance")) for d in s["fits"]]) for s in sets]).encode())
-    guid2 = "{" + str(uuid.UUID(bytes=seed.digest()[:16])) + "}"
-    guid3 = "{" + str(uuid.UUID(bytes=seed.digest()[16:32])) + "}"
+    guid2, guid3 = guids(hashlib.sha256(code + repr([(
+        s["load_min"], s["load_max"], s["origins"], [
+            (d["pad"], d["static_load"], d["A"], d["B"], d["C"], d["static_deflection"],
+             d.get("static_compliance")) for d in s["fits"]]) for s in sets]).encode()))
     guid = guid2 if version == "2.0" else guid3
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     with scratch_dir("railtrack_native_") as tmp:
         root = Path(tmp) / ident
         srcs = root / "sources"
-        srcs.mkdir(parents=True)
-        for f in sources + HEADERS:
-            shutil.copy2(src_dir / f, srcs / f)
+        stage_sources(srcs, src_dir, sources, HEADERS, version, ident)
         (srcs / "railtrack_fits.h").write_text(fit_header(docs, guid2, guid3, load_fits))
-        hdr = fmi_header_dir()
-        for f in FMI_HEADERS[version]:
-            shutil.copy2(hdr / f, srcs / f)
-        if version == "3.0":
-            (srcs / "buildDescription.xml").write_text(build_description(sources))
         (root / "modelDescription.xml").write_text(
             model_description(version, docs, guid, sources, load_fits), encoding="utf-8")
         if n_ports(docs) > 1:  # a multi-port FMU names its fit (parameters, positions)
@@ -449,21 +498,5 @@ def build_native(out, docs, src_dir, version="2.0", cross=True, load_fits=None):
         (root / "documentation").mkdir()
         (root / "documentation" / "index.html").write_text(
             documentation(docs, load_fits, version), encoding="utf-8")
-        linux, win = PLATFORMS[version]
-        (root / "binaries" / linux).mkdir(parents=True)
-        _compile(os.environ.get("CC", "cc"), [srcs / f for f in sources], [srcs],
-                 root / "binaries" / linux / f"{ident}.so", ["-fPIC"])
-        if cross and shutil.which(MINGW):
-            (root / "binaries" / win).mkdir(parents=True)
-            _compile(MINGW, [srcs / f for f in sources], [srcs],
-                     root / "binaries" / win / f"{ident}.dll", ["-static-libgcc"])
-        archive = Path(tmp) / f"{ident}.fmu"
-        with zipfile.ZipFile(archive, "w", zipfile.ZIP_DEFLATED) as z:
-            for path in sorted(root.rglob("*")):
-                if path.is_file():
-                    z.write(path, path.relative_to(root).as_posix())
-        target = out / f"{ident}.fmu"
-        partial = target.with_suffix(".fmu.tmp")
-        shutil.move(str(archive), str(partial))
-        partial.replace(target)
-    return target
+        compile_binaries(root, srcs, sources, version, ident, cross)
+        return pack(root, out, ident)

@@ -1,13 +1,16 @@
 """RailTrackBay: the track under a wheel rolling over discrete supports, as an FMI 2.0
 co-simulation slave (PythonFMU).
 
-    q' = A q + B (F − Q),   rail_displacement = w0(ξ) + C(ξ) q,   ξ = (x mod d)/d,
+    q' = A q + B (F − Q),   rail_displacement = w0(ξ) + δ(ξ; V) + C(ξ) q,   ξ = (x mod d)/d,
 
 ``A``, ``B`` common to the bay, ``C(ξ)`` and ``w0(ξ)`` the blend of the fits at the knots
 ``u_j = sin²(π ξ_j)`` with the weights ``1 − λ``, ``λ`` (``λ`` linear in ``u = sin²(π ξ)``
 between neighbouring knots): non-negative and summing to 1, so the model is passive at
 every ξ (the native FMUs' ``railtrack_bay_model.c`` and railtrack's ``BayTrack`` are the
-same model). ``rail_velocity = (V/d)(w0'(ξ) + C'(ξ) q) + C(ξ)(A q + B (F − Q))``.
+same model, without δ). ``rail_velocity = (V/d)(w0'(ξ) + δ'(ξ; V) + C'(ξ) q) +
+C(ξ)(A q + B (F − Q))``; δ the moving static load (docs/model.md (12.4)): its Fourier
+series over the bay, the coefficients tabulated in V (``wheel_speed``), Catmull–Rom between
+the speeds, as the native FMUs.
 
 Over a step from ``t0`` the force is the Taylor cubic of ``contact_force`` and its rates
 (inputs 10–12) and the wheel position ``wheel_position + wheel_speed τ`` (inputs 15, 16);
@@ -88,6 +91,10 @@ class _Bay:
         self.band = tuple(float(b) for b in doc.get("fit_band", (1.0, 5000.0)))
         self.order, self.damping = n, str(doc.get("damping", "causal"))
         self.beam = str(doc.get("beam", ""))
+        ms = doc["moving_static_load"]
+        self.ms_c = np.asarray(ms["re"], dtype=float) + 1j * np.asarray(ms["im"], dtype=float)
+        self.ms_dv = float(ms["speeds"][1] - ms["speeds"][0])
+        self.ms_k = np.arange(self.ms_c.shape[1])
         self._lam, self._V = np.linalg.eig(self.A)
         self._VinvB = np.linalg.solve(self._V, self.B)
         self._Vinv = np.linalg.inv(self._V)
@@ -106,6 +113,25 @@ class _Bay:
         j, lam, _ = self.weights(x)
         return float((1 - lam) * self.w0[j] + lam * self.w0[j + 1])
 
+    def moving_static(self, x, v):
+        """``(δ, dδ/dξ)`` of the moving static load at position ``x`` (m), speed ``v``
+        (m/s): as the C model's ``moving_static`` (Catmull-Rom in v, even at 0, held beyond
+        the table; backwards mirrors the bay)."""
+        xi, sign = (x / self.bay) % 1.0, 1.0
+        if v < 0:
+            v, xi, sign = -v, (1.0 - xi if xi > 0 else 0.0), -1.0
+        c, n = self.ms_c, self.ms_c.shape[0]
+        s = v / self.ms_dv
+        j = int(s) if s < n - 2 else n - 2
+        t = min(s - j, 1.0)
+        p0 = c[j - 1] if j > 0 else c[1]
+        p1, p2 = c[j], c[j + 1]
+        p3 = c[j + 2] if j + 2 < n else 2.0 * p2 - p1
+        ck = 0.5 * (2.0 * p1 + t * ((p2 - p0) + t * ((2.0 * p0 - 5.0 * p1 + 4.0 * p2 - p3)
+                                                     + t * (3.0 * (p1 - p2) + p3 - p0))))
+        e = np.exp(2j * np.pi * self.ms_k * xi) * ck
+        return float(np.sum(e.real)), sign * float(np.sum((2j * np.pi * self.ms_k * e).real))
+
     def outputs(self, q, x, v, dF):
         """Rail displacement and velocity at position ``x`` (m), speed ``v`` (m/s)."""
         j, lam, dlam = self.weights(x)
@@ -114,8 +140,9 @@ class _Bay:
         r1 = float(self.CA[j + 1] @ q) + self.CB[j + 1] * dF
         w0 = (1 - lam) * self.w0[j] + lam * self.w0[j + 1]
         conv = dlam * ((self.w0[j + 1] - self.w0[j]) + (y1 - y0))
-        return (float(w0 + (1 - lam) * y0 + lam * y1),
-                float((1 - lam) * r0 + lam * r1 + v / self.bay * conv))
+        ms, dms = self.moving_static(x, v)
+        return (float(w0 + ms + (1 - lam) * y0 + lam * y1),
+                float((1 - lam) * r0 + lam * r1 + v / self.bay * (conv + dms)))
 
     def hold(self, h):
         """``(Φ, Γ)`` of the cubic force hold: ``q⁺ = Φ q + Γ (ΔF, Ḟ, F̈, F⃛)`` with

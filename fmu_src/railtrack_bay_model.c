@@ -77,6 +77,46 @@ static int bay_weights(const rt_bay_fit *f, double xi, double *lam, double *dlam
     return j;
 }
 
+/* the moving static load delta(xi; v) (m) and d delta/d xi (docs/model.md 12.4): its
+ * Fourier series over the bay, the coefficients Catmull-Rom in v over the table (even in
+ * v at 0, held beyond the last speed); moving backwards mirrors the bay, xi -> 1 - xi */
+static double moving_static(const rt_bay_fit *f, double xi, double v, double *dxi)
+{
+    const double pi = acos(-1.0);
+    const int n = f->ms_n;
+    double s, t, sign = 1.0, w = 0.0, dw = 0.0, c1, s1, ck = 1.0, sk = 0.0;
+    int j;
+    if (v < 0.0) {
+        v = -v;
+        xi = xi > 0.0 ? 1.0 - xi : 0.0;
+        sign = -1.0;
+    }
+    s = v / f->ms_dv;
+    j = s < (double)(n - 2) ? (int)s : n - 2;
+    t = s - j < 1.0 ? s - j : 1.0;
+    c1 = cos(2.0 * pi * xi);
+    s1 = sin(2.0 * pi * xi);
+    for (int k = 0; k < RT_MS_HARM; k++) {
+        double c[2];
+        for (int p = 0; p < 2; p++) {
+            const double p1 = f->ms_c[j][k][p], p2 = f->ms_c[j + 1][k][p];
+            const double p0 = j > 0 ? f->ms_c[j - 1][k][p] : f->ms_c[1][k][p];
+            const double p3 = j + 2 < n ? f->ms_c[j + 2][k][p] : 2.0 * p2 - p1;
+            c[p] = 0.5 * (2.0 * p1 + t * ((p2 - p0) + t * ((2.0 * p0 - 5.0 * p1 + 4.0 * p2 - p3)
+                                                           + t * (3.0 * (p1 - p2) + p3 - p0))));
+        }
+        w += c[0] * ck - c[1] * sk;
+        dw -= 2.0 * pi * k * (c[0] * sk + c[1] * ck);
+        {   /* e^{2 pi i (k+1) xi} by rotation */
+            const double ck1 = ck * c1 - sk * s1;
+            sk = sk * c1 + ck * s1;
+            ck = ck1;
+        }
+    }
+    *dxi = sign * dw;
+    return w;
+}
+
 /* outputs at wheel position x moving at speed v, force deviation dF (N) */
 static void bay_outputs(rt_instance *m, double x, double v, double dF)
 {
@@ -97,8 +137,10 @@ static void bay_outputs(rt_instance *m, double x, double v, double dF)
         const double rate = (1.0 - lam) * (r0 + m->CB[j] * dF) + lam * (r1 + m->CB[j + 1] * dF);
         /* convection: (V/d) (dw0/dxi + dC/dxi q), dC/dxi = dlam (C_j+1 - C_j) */
         const double conv = dlam * ((f->w0[j + 1] - f->w0[j]) + (y1 - y0));
-        m->d.disp = w0 + ((1.0 - lam) * y0 + lam * y1);
-        m->d.vel = rate + v / f->bay * conv;
+        double dms;
+        const double ms = moving_static(f, xi, v, &dms);
+        m->d.disp = w0 + ms + ((1.0 - lam) * y0 + lam * y1);
+        m->d.vel = rate + v / f->bay * (conv + dms);
     }
 }
 

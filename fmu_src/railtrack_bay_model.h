@@ -14,9 +14,11 @@
  * wheel_speed (FMI 2.0: also fmi2SetRealInputDerivatives on wheel_position, orders 1-3); the
  * state is stepped exactly per modal block (exponential-integral functions phi_k), the
  * outputs are taken at the step's end position:
- *     rail_displacement = w0(xi) + C(xi) q,
- *     rail_velocity = (V/d) (w0'(xi) + C'(xi) q) + C(xi) (A q + B (F - Q)),
- * the first term the convection of the frozen deflection shapes past the contact.
+ *     rail_displacement = w0(xi) + delta(xi; V) + C(xi) q,
+ *     rail_velocity = (V/d) (w0'(xi) + delta'(xi; V) + C'(xi) q) + C(xi) (A q + B (F - Q)),
+ * the first term the convection of the frozen deflection shapes past the contact; delta the
+ * moving static load (docs/model.md (12.4)), a Fourier series over the bay whose
+ * coefficients are tabulated in V (wheel_speed) and interpolated (Catmull-Rom).
  *
  * The FMI 2.0 / 3.0 interfaces are the one-wheel FMUs' (railtrack_fmi2.c, railtrack_fmi3.c):
  * they include "railtrack_model.h", which in a bay FMU's sources is a generated one-line file

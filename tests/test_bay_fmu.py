@@ -21,8 +21,8 @@ from fmpy.fmi2 import FMU2Model
 
 import bayref
 from fmu_driver import Bay, fmpy_simulate, host, run_host, unzipped, write_steps  # noqa: F401
-from railtrack.fmu.bay import BAY2_NAME, BAY3_NAME, BAY_PY_NAME, _build_bay_python, \
-    bay_variables, build_bay_native
+from railtrack.fmu.bay import BAY2_NAME, BAY3_NAME, BAY_PY_NAME, MOVING_SPEEDS, \
+    _build_bay_python, bay_variables, build_bay_native, quasi_static_table
 from railtrack.fmu.native import VARIABLES
 from railtrack.resources import FMU_SRC
 from railtrack.statespace.bayfits import PP_EXCLUSION, fit_bay
@@ -32,9 +32,12 @@ from railtrack.timedomain.cosim import _fmu_identity, ensure_fmu
 Q = 100e3
 
 
-def _doc(fits, pad="medium"):
+def _doc(fits, pad="medium", moving=None):
+    """A document of the closed-form family; its static load quasi-static (the family is no
+    track to move a load on) unless ``moving`` gives a table."""
     return {**fits.to_dict(), "pad": pad, "beam": "euler-bernoulli", "static_load": Q,
-            "damping": "closed-form test family", "check": {"fit_band": [1.0, 5000.0]}}
+            "damping": "closed-form test family", "check": {"fit_band": [1.0, 5000.0]},
+            "moving_static_load": quasi_static_table() if moving is None else moving}
 
 
 @pytest.fixture(scope="module")
@@ -184,6 +187,68 @@ def test_velocity_is_the_rate_of_the_displacement_while_rolling(unzipped):
     integral = np.concatenate([[0.0], np.cumsum(0.5 * h * (v[1:] + v[:-1]))])
     change = w - w[0]
     assert np.abs(integral - change).max() < 5e-4 * np.abs(change).max()  # measured 8e-5
+
+
+# ---- the moving static load's table in the FMUs -------------------------------------------
+
+# δ(ξ; V) = Σ_k Re(a_k V² e^{2πikξ}): quadratic in V, which the FMUs' Catmull–Rom over the
+# table (central slopes, even at V = 0) reproduces exactly below the last interval
+A_MS = np.array([3e-9, 2e-9 - 1e-9j, -4e-10 + 7e-10j, 1e-10j, 0, 0, 0, 0, 5e-11])
+
+
+def _quadratic_table():
+    V2 = np.asarray(MOVING_SPEEDS)[:, None] ** 2
+    c = A_MS[None, :] * V2
+    return {"speeds": list(MOVING_SPEEDS), "re": c.real.tolist(), "im": c.imag.tolist()}
+
+
+def _delta(x, V):
+    xi = (x / bayref.BAY) % 1.0
+    if V < 0:
+        xi = np.where(xi > 0, 1.0 - xi, 0.0)
+    return np.real(np.exp(2j * np.pi * np.outer(xi, np.arange(A_MS.size))) @ A_MS) * V * V
+
+
+@pytest.fixture(scope="module")
+def moving_fmus(fits, tmp_path_factory):
+    out = tmp_path_factory.mktemp("bay_fmus_moving")
+    docs = [_doc(fits, moving=_quadratic_table())]
+    return {"native": build_bay_native(out, docs, FMU_SRC, "2.0", cross=False),
+            "python": _build_bay_python(out, docs, None)}
+
+
+@pytest.mark.parametrize("kind", ["native", "python"])
+@pytest.mark.parametrize("kmh", [150.0, -150.0, 13.0])
+def test_rolled_at_constant_force_the_fmu_adds_the_moving_static_load(fits, moving_fmus, kind,
+                                                                      kmh, tmp_path):
+    """Under F = Q the state stays at rest, so the rail under the wheel is exactly
+    ``w0(ξ) + δ(ξ; V)``: the table's series, interpolated between its speeds (150 km/h lies
+    between 140 and 160, 13 km/h in the first interval), mirrored over the bay when the
+    wheel moves backwards. Measured: round-off (≤ 2.2e-19 m, 1.6e-16 of w)."""
+    md, folder = read_model_description(str(moving_fmus[kind])), extract(
+        str(moving_fmus[kind]), str(tmp_path / kind))
+    trk = Bay({kind: (md, folder)}, kind)
+    V, h = kmh / 3.6, 2e-4
+    x = V * h * np.arange(1, 60)
+    w = np.array([trk.step(h, Q, position=V * k * h, speed=V)[0] for k in range(59)])
+    trk.close()
+    want = fits.static_deflection((x / fits.bay) % 1) + _delta(x, V)
+    assert np.abs(w - want).max() < 1e-15 * want.max()
+
+
+def test_velocity_includes_the_moving_static_loads_convection(moving_fmus, tmp_path):
+    """``rail_velocity`` integrated over a run at constant force and speed gives the change
+    of ``w0 + δ`` (the convection (V/d) dδ/dξ). Measured 1.7e-5 of the change (the
+    trapezoid over the blend's kinks); with the sign of dδ/dξ flipped 0.41."""
+    md, folder = read_model_description(str(moving_fmus["native"])), extract(
+        str(moving_fmus["native"]), str(tmp_path / "n"))
+    trk = Bay({"native": (md, folder)}, "native")
+    V, h, n = 40.0, 1e-6, 20000
+    out = np.array([trk.step(h, Q, position=V * k * h, speed=V) for k in range(n)])
+    trk.close()
+    w, v = out.T
+    integral = np.cumsum(0.5 * h * (v[1:] + v[:-1]))
+    assert np.abs(integral - (w[1:] - w[0])).max() < 1e-4 * np.abs(w - w[0]).max()
 
 
 def test_variables_keep_the_one_wheel_names_and_references(unzipped):

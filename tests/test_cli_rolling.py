@@ -109,10 +109,10 @@ def test_compare_without_sleepers_is_the_frequency_domain(param_set, tmp_path, f
     j = fits.n_knots - 1
     flat = BayFits(fits.bay, fits.A, fits.B, np.tile(fits.C[j], (fits.n_knots, 1)),
                    np.full(fits.n_knots, fits.w0[j]), fits.u, fits.pinned_pinned_frequency)
-    from railtrack.fmu.bay import build_bay_native
+    from railtrack.fmu.bay import build_bay_native, quasi_static_table
     from railtrack.resources import FMU_SRC
     doc = {**flat.to_dict(), "pad": "medium", "beam": "euler-bernoulli", "static_load": p.load,
-           "check": {"fit_band": [1.0, 5000.0]}}
+           "check": {"fit_band": [1.0, 5000.0]}, "moving_static_load": quasi_static_table()}
     fmu = build_bay_native(tmp_path, [doc], FMU_SRC, "2.0")
     V, seed = 160 / 3.6, 3
     window = 20 * flat.bay / V  # compare_rolling rounds the window to whole bays

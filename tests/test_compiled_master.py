@@ -9,7 +9,6 @@ Python's own ``"%.12g" %`` (what ``numpy.savetxt`` writes) on values chosen to b
 rounding ties, values just below a decade, subnormals, signed zeros, infinities and NaN.
 """
 import json
-import os
 import shutil
 import subprocess
 from pathlib import Path
@@ -162,8 +161,11 @@ def test_simulate_random_with_the_chosen_step(lib, capsys, tmp_path, params):
     assert code == 0, err
     meta = json.loads(out.with_suffix(".json").read_text())
     assert json.loads(stdout)["step_chosen"] and meta["master"] == "compiled"
-    assert meta["step"] == pytest.approx(2e-4, rel=1e-12)
-    assert os.path.getsize(out) > 0
+    # the rows are the chosen step's, and C took every one of them
+    t = np.loadtxt(out, delimiter=",", skiprows=1, usecols=0)
+    steps = int(round(0.05 / meta["step"]))
+    assert t.size == steps + 1 and np.allclose(np.diff(t), meta["step"], rtol=1e-9)
+    assert meta["compiled_steps"] == steps
 
 
 # --- several wheels: the compiled steps with every wheel on the rail -----------------------

@@ -167,7 +167,11 @@ BAD_START = {
                 "the allowed range 0 to 20 Hz"),
                (["contact_force", "nan"], "contact_force must be")],
     "native": [(["pad", "hard"], "unknown pad 'hard'"),
+               (["static_load", "10000"], "static_load = 10000 N is outside the loads pad "
+                "'medium' serves: allowed 20000"),
                (["static_load", "150000"], "static_load = 150000 N is outside"),
+               (["load_filter_frequency", "25"], "load_filter_frequency = 25 Hz is outside its "
+                "range: allowed 0 to 20 Hz"),
                (["contact_force", "nan"], "contact_force must be finite")]}
 BAD_START["native3"] = BAD_START["native"]
 

@@ -10,7 +10,7 @@ from scipy.integrate import solve_ivp
 
 import bayref
 from railtrack.errors import ParameterError
-from railtrack.fmu.bay import build_bay_native
+from railtrack.fmu.bay import build_bay_native, quasi_static_table
 from railtrack.resources import FMU_SRC
 from railtrack.statespace.bayfits import fit_bay
 from railtrack.statespace.bayscheduled import floquet_multipliers
@@ -37,7 +37,8 @@ def fits():
 def fmu(fits, params, tmp_path_factory):
     doc = {**fits.to_dict(), "pad": "medium", "beam": "euler-bernoulli",
            "static_load": params.load, "damping": "closed-form test family",
-           "check": {"fit_band": [1.0, 5000.0]}}
+           "check": {"fit_band": [1.0, 5000.0]},
+           "moving_static_load": quasi_static_table()}  # the family is no track to move on
     return build_bay_native(tmp_path_factory.mktemp("rolling"), [doc], FMU_SRC, "2.0")
 
 
@@ -86,7 +87,7 @@ def test_smooth_rail_passing_lines_against_a_direct_integration(fits, params, fm
     finally:
         trk.close()
     assert not run.meta["contact_lost"]
-    assert "quasi-static" in run.meta["static_load_model"]  # the output names its limit
+    assert "delta(xi; V)" in run.meta["static_load_model"]  # the output names its model
     F = run.contact_force[-m:]
     t = run.time[-m:]
     ref = _direct(fits, params, V, run.time[-1], t)
@@ -133,7 +134,8 @@ def test_no_line_without_sleepers(fits, params, fmu):
     flat = BayFits(fits.bay, fits.A, fits.B, np.tile(fits.C[j], (fits.n_knots, 1)),
                    np.full(fits.n_knots, fits.w0[j]), fits.u, fits.pinned_pinned_frequency)
     doc = {**flat.to_dict(), "pad": "medium", "beam": "euler-bernoulli",
-           "static_load": params.load, "check": {"fit_band": [1.0, 5000.0]}}
+           "static_load": params.load, "check": {"fit_band": [1.0, 5000.0]},
+           "moving_static_load": quasi_static_table()}
     import tempfile
     path = build(tempfile.mkdtemp(), [doc], FMU_SRC, "2.0")
     trk = RollingTrackFMU(path, "medium", V160)

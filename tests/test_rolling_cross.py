@@ -1,8 +1,9 @@
 """The rolling wheel on a smooth rail against the independent moving-wheel FE track (MODEL.md 12).
 
-railtrack's way: bay fits of the discrete receptance (common poles, blended over the bay),
-a native bay FMU built from them, the harness rolling the wheel (``wheel_position = V t``)
-with the Hertz contact. The reference (``tests/moving_wheel_reference.py``): a rigid wheel
+railtrack's way: bay fits of the discrete receptance (common poles, blended over the bay)
+and the moving static load δ(ξ; V) (a harmonic balance of the linearised track,
+``railtrack.frequency.moving_load``), a native bay FMU built from them, the harness rolling
+the wheel (``wheel_position = V t``) with the Hertz contact. The reference (``tests/moving_wheel_reference.py``): a rigid wheel
 rolling on a long FE track (cubic-Lagrange Timoshenko rail, each support a bilinear pad and
 ballast following its own preload, sleeper mass), Newmark with Newton on the contact. Both
 get the same inputs: the per-support bilinear laws, the viscous law (dampers ``η k_t/ω_v``
@@ -27,7 +28,8 @@ STEPS_PER_BAY = 200
 
 @pytest.fixture(scope="module")
 def viscous_bay_fmu(tmp_path_factory):
-    """Bay fits of the viscous, rail-loss-free track and a native FMI 2.0 bay FMU of them."""
+    """Bay fits of the viscous, rail-loss-free track and a native FMI 2.0 bay FMU of them
+    (its moving static load made with the same law)."""
     from railtrack.fmu.bay import build_bay_native
     from railtrack.resources import FMU_SRC
     from railtrack.statespace.bayfiles import bay_fit_document, discrete_family, make_bay_fits
@@ -37,7 +39,7 @@ def viscous_bay_fmu(tmp_path_factory):
                                                                       damping="viscous"))
     doc = bay_fit_document(p, PAD, BEAM, fits, record)
     path = build_bay_native(tmp_path_factory.mktemp("bay"), [doc], FMU_SRC, "2.0",
-                            cross=False, params=p)
+                            cross=False, params=p, damping="viscous")
     return p, fits, path
 
 
@@ -85,32 +87,42 @@ def _db(a, b):
 
 
 def test_the_sleeper_passing_line_against_the_moving_wheel_fe_track(lines):
-    """|F| at V/d on a smooth rail (issue 20: within 1 dB, must 2 dB). Measured: −0.09 dB
-    at 80 km/h (5006 vs 5055 N), +0.14 dB at 160 km/h (2468 vs 2430 N); 30 instead of 10
-    settling bays or twice the steps change railtrack's line by < 0.01 dB."""
+    """|F| at V/d on a smooth rail (issue 20: within 1 dB, must 2 dB). Measured: +0.26 dB
+    at 80 km/h (5211 vs 5055 N), +0.10 dB at 160 km/h (2458 vs 2430 N); with the static
+    load quasi-static (before the moving static load): −0.09 and +0.14 dB."""
     kmh, ours, ref = lines
     assert abs(_db(ours[0], ref[0])) < 0.5, (kmh, abs(ours[0]), abs(ref[0]))
 
 
-def test_the_second_passing_harmonic_against_the_moving_wheel_fe_track(lines, request):
-    """|F| at 2V/d. Measured: +1.33 dB at 80 km/h (206 vs 177 N), −4.55 dB at 160 km/h
-    (524 vs 884 N). The cause, shown by the two tests below: (12.2) takes the static load's
-    deflection as quasi-static, ``w0(ξ)``, while under a load moving at 160 km/h the
-    track's 2V/d (154 Hz) response to it is 3.8 dB above the quasi-static one (the moving
-    FE track); with that one input corrected, the model's own harmonic balance is within
-    0.25 dB of the FE track. Held as a strict expected failure until the model carries the
-    moving static load's dynamics."""
+SECOND_LIMIT_DB = {80.0: 2.0, 160.0: 0.5}
+"""The issue's must at 80 km/h, where 1.2 dB is measured; a few times the measured at 160."""
+
+
+def test_the_second_passing_harmonic_against_the_moving_wheel_fe_track(lines):
+    """|F| at 2V/d. Measured: +1.20 dB at 80 km/h (203 vs 177 N), +0.06 dB at 160 km/h (890
+    vs 884 N). With the static load quasi-static, ``w0(ξ)`` only, the 160 km/h line was
+    4.55 dB low (524 N): under the load moving at 160 km/h the track's 154 Hz response to
+    it is 3.9 dB above the quasi-static one, which the moving static load δ(ξ; V) of the
+    bay FMU carries (docs/model.md 12; tests/test_moving_load.py). What is left at 80 km/h
+    has another cause (the test below puts the FE track's own δ on the model: +1.22 dB)."""
     kmh, ours, ref = lines
-    if kmh == 160.0:
-        request.applymarker(pytest.mark.xfail(strict=True, reason=(
-            "bay-scheduled model: 2V/d at 160 km/h is 4.6 dB below the moving-wheel FE "
-            "track because (12.2) takes the moving static load's deflection as the "
-            "quasi-static w0(xi); its 154 Hz harmonic is 3.8 dB higher under the moving load "
-            "(docs/model.md section 12)")))
-    assert abs(_db(ours[1], ref[1])) < 2.0, (kmh, abs(ours[1]), abs(ref[1]))
+    assert abs(_db(ours[1], ref[1])) < SECOND_LIMIT_DB[kmh], (kmh, abs(ours[1]), abs(ref[1]))
 
 
-def _scheduled_harmonic_balance(fits, p, speed, static_factor=None, n_harm=6, n_xi=576):
+def _moving_static(p, speed):
+    """``δ(ξ)`` of the bay FMU's moving static load at ``speed`` (a speed of its table), as
+    a function of ξ (the series the FMU sums)."""
+    from railtrack.fmu.bay import MOVING_SPEEDS, moving_static_table
+    doc = {"pad": PAD, "beam": BEAM, "static_load": p.load}
+    table = moving_static_table(p, doc, "viscous")
+    j = int(np.argmin(np.abs(np.asarray(MOVING_SPEEDS) - speed)))
+    assert abs(MOVING_SPEEDS[j] - speed) < 1e-9 * speed, "not a speed of the table"
+    c = np.asarray(table["re"][j]) + 1j * np.asarray(table["im"][j])
+    return lambda xi: np.real(np.exp(2j * np.pi * np.outer(xi, np.arange(c.size))) @ c)
+
+
+def _scheduled_harmonic_balance(fits, p, speed, static_factor=None, n_harm=6, n_xi=576,
+                                moving=None):
     """Steady contact-force harmonics of the bay-scheduled model (12.2) on a smooth rail,
     by harmonic balance: a second way to what the FMU and the harness step in time.
 
@@ -132,7 +144,7 @@ def _scheduled_harmonic_balance(fits, p, speed, static_factor=None, n_harm=6, n_
     R = fits.receptance(np.array(ks) * Om / (2 * np.pi), xi)  # (n_xi, 2 n_harm)
     E = {m: np.exp(-2j * np.pi * m * xi) for m in range(-2 * n_harm, 2 * n_harm + 1)}
     alpha = np.array([[np.mean(R[:, j] * E[k - n]) for j, n in enumerate(ks)] for k in ks])
-    w0 = fits.static_deflection(xi)
+    w0 = fits.static_deflection(xi) + (0.0 if moving is None else moving(xi))
     w0k = np.array([np.mean(w0 * E[k]) for k in ks])
     for m, c in (static_factor or {}).items():
         w0k[ks.index(m)] *= c
@@ -145,20 +157,20 @@ def _scheduled_harmonic_balance(fits, p, speed, static_factor=None, n_harm=6, n_
 
 def test_the_rolled_lines_are_the_scheduled_models_harmonic_balance(lines, viscous_bay_fmu):
     """The FMU + harness's lines at V/d and 2V/d against the harmonic balance of the same
-    model (12.2): the time stepping, the hermite coupling with its ξ-dependent constants
-    and the FMU's blend add nothing to the model's own steady state, so the 2V/d
-    discrepancy above is the model's, not the stepping's. Measured |ours/HB − 1| (complex):
-    80 km/h 1.2e-4 (V/d), 1.1e-2 (2V/d; in magnitude 1.7e-3: the rest is the Hertz law's
-    curvature, linearised here, on the 5 kN line at V/d); 160 km/h 3.0e-4, 2.3e-3."""
+    model (12.2) with the FMU's moving static load: the time stepping, the hermite coupling
+    with its ξ-dependent constants, the FMU's blend and its series of δ add nothing to the
+    model's own steady state. Measured |ours/HB − 1| (complex): 80 km/h 7.4e-5 (V/d),
+    1.2e-2 (2V/d; in magnitude 5.5e-3: the rest is the Hertz law's curvature, linearised
+    here, on the 5 kN line at V/d); 160 km/h 3.8e-4, 9.6e-4."""
     kmh, ours, _ = lines
     p, fits, _ = viscous_bay_fmu
-    hb = _scheduled_harmonic_balance(fits, p, kmh / 3.6)[:2]
+    hb = _scheduled_harmonic_balance(fits, p, kmh / 3.6, moving=_moving_static(p, kmh / 3.6))[:2]
     err = np.abs(ours / hb - 1)
     assert np.all(err < [1e-3, 3e-2]), (kmh, np.abs(ours), np.abs(hb), err)
 
 
 def test_the_quasi_static_load_is_what_the_model_misses(lines, viscous_bay_fmu):
-    """The cause of the 2V/d discrepancy. The FE track under a constant force moving at V
+    """Why the moving static load is needed. The FE track under a constant force moving at V
     (``moving_load_lines``; the method checked against the periodic moving Green's function
     in test_moving_wheel_reference) gives the rail's harmonics under the moving static
     load; the model takes them quasi-static (its ``w0(ξ)``, the FE statics' V → 0 limit

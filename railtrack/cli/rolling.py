@@ -88,7 +88,8 @@ def simulate(args, emit):
                                               "sleeper + static contact approach + dynamic), "
                                               "downward",
                         "rail_displacement": "m, total under the wheel (w0 at its place in "
-                                             "the bay + dynamic), downward",
+                                             "the bay + the moving static load + dynamic), "
+                                             "downward",
                         "roughness": "m", "contact_lost": "0/1 (open since the previous row)",
                         "wheel_velocity": "m/s", "rail_velocity": "m/s"},
             "roughness_source": rdoc, **rmeta, **run.meta}

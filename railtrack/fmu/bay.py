@@ -36,7 +36,8 @@ from .sources import built_from_current_sources
 
 __all__ = ["BAY2_NAME", "BAY3_NAME", "BAY_PY_NAME", "BAY_ROWS", "bay_variables",
            "bay_header", "bay_model_description", "build_bay_native", "bay_identity_doc",
-           "default_bay_out", "BAY_KINDS"]
+           "default_bay_out", "BAY_KINDS", "MOVING_SPEEDS", "MOVING_HARMONICS",
+           "moving_static_table", "with_moving_static_load", "quasi_static_table"]
 
 BAY2_NAME = "RailTrackBayNative"
 BAY3_NAME = "RailTrackBayNative3"
@@ -62,6 +63,52 @@ BAY_ROWS = (
     (19, "beam", "String", "calculatedParameter", "fixed", None,
      "rail beam model: euler-bernoulli or timoshenko"),
 )
+
+
+MOVING_SPEEDS = tuple(float(v) for v in np.arange(0.0, 301.0, 20.0) / 3.6)
+"""Speeds of the moving static load's table, m/s: 0 to 300 km/h every 20 km/h."""
+MOVING_HARMONICS = 9
+"""Terms of its Fourier series over the bay: the mean and the harmonics 1–8 of V/d."""
+_MOVING_MEMO = {}
+
+
+def moving_static_table(params, doc, damping="causal"):
+    """The moving static load ``δ(ξ; V)`` (:mod:`railtrack.frequency.moving_load`) of a
+    bay-fit document's pad, beam and load, as the bay FMUs carry it: ``speeds`` (m/s,
+    :data:`MOVING_SPEEDS`), ``re``/``im`` (m, shape (n_speeds, :data:`MOVING_HARMONICS`)):
+    ``δ = c_0 + Σ_k Re(c_k e^{2πikξ})`` at each speed (c at V = 0 is 0). ``damping`` the
+    layers' law of the fits (``causal``; ``viscous`` for a viscous family)."""
+    from ..frequency.moving_load import moving_static_load
+    key = (repr(params), doc["pad"], doc["beam"], damping, float(doc["static_load"]))
+    if key not in _MOVING_MEMO:
+        ms = moving_static_load(params, doc["pad"], MOVING_SPEEDS[1:], beam=doc["beam"],
+                                damping=damping, load=float(doc["static_load"]))
+        c = np.vstack([np.zeros(MOVING_HARMONICS), ms.harmonics(range(MOVING_HARMONICS))])
+        _MOVING_MEMO[key] = {"speeds": list(MOVING_SPEEDS), "re": c.real.tolist(),
+                             "im": c.imag.tolist(), "damping": damping,
+                             "model": "docs/model.md (12.4), moving_static_load"}
+    return _MOVING_MEMO[key]
+
+
+def quasi_static_table():
+    """The table of ``δ = 0``: a bay FMU whose static load is quasi-static, ``w0(ξ)`` only
+    (a document carrying it keeps it; for bay fits of a family without sleepers, or to
+    compare with (12.2) as it was)."""
+    zero = [[0.0] * MOVING_HARMONICS for _ in MOVING_SPEEDS]
+    return {"speeds": list(MOVING_SPEEDS), "re": zero, "im": zero, "damping": "none",
+            "model": "quasi-static: w0(xi) only"}
+
+
+def with_moving_static_load(params, docs, damping="causal"):
+    """Copies of ``docs`` carrying ``moving_static_load`` (kept where a document has one;
+    ``params`` None: the default parameter set)."""
+    if all("moving_static_load" in d for d in docs):
+        return list(docs)
+    if params is None:
+        from ..track.parameters import load_parameters
+        params = load_parameters()
+    return [d if "moving_static_load" in d else
+            {**d, "moving_static_load": moving_static_table(params, d, damping)} for d in docs]
 
 
 def bay_variables():
@@ -127,7 +174,9 @@ def bay_header(docs, guid2, guid3):
              f"#define RT_N_PADS {len(docs)}", f"#define RT_DEFAULT_PAD {default}",
              f"#define RT_PAD_NAMES {_cstr(', '.join(pads))}",
              f"#define RT_BEAM {_cstr(beams.pop())}",
-             f"#define RT_GUID_FMI2 {_cstr(guid2)}", f"#define RT_GUID_FMI3 {_cstr(guid3)}", "",
+             f"#define RT_GUID_FMI2 {_cstr(guid2)}", f"#define RT_GUID_FMI3 {_cstr(guid3)}",
+             f"#define RT_MS_SPEEDS {len(MOVING_SPEEDS)}", f"#define RT_MS_HARM {MOVING_HARMONICS}",
+             "",
              "typedef struct {", "    int index, two;", "    double a, b, B1, B2;",
              "} rt_bay_block;",
              "/* one pad: common poles (blocks), per knot u_j = sin^2(pi xi_j) the output row "
@@ -136,7 +185,11 @@ def bay_header(docs, guid2, guid3):
              "    double static_load, bay, band_low, band_high;",
              "    int order, n_blocks, n_knots;", "    rt_bay_block blocks[RT_MAX_BLOCKS];",
              "    double knots_u[RT_MAX_KNOTS], w0[RT_MAX_KNOTS];",
-             "    double C[RT_MAX_KNOTS][RT_NX];", "} rt_bay_fit;", "", "#ifdef RT_FITS_DATA",
+             "    double C[RT_MAX_KNOTS][RT_NX];",
+             "    /* the moving static load: delta(xi; v) = sum_k Re(c_k e^{2 pi i k xi}) at the "
+             "speeds", "     * j ms_dv (m/s), c = ms_c[j][k][re, im] (m) */",
+             "    int ms_n;", "    double ms_dv, ms_c[RT_MS_SPEEDS][RT_MS_HARM][2];",
+             "} rt_bay_fit;", "", "#ifdef RT_FITS_DATA",
              "static const rt_bay_fit RT_BAY_FITS[RT_N_PADS] = {"]
     for d, (blocks, rows) in zip(docs, data):
         lo, hi = _fit_band(d)
@@ -151,6 +204,11 @@ def bay_header(docs, guid2, guid3):
         lines.append(f"    }}, {_arr(d['knots_u'])}, {_arr(d['static_deflection'])}, {{")
         for r in rows:
             lines.append(f"        {_arr(r)},")
+        ms = d["moving_static_load"]
+        lines.append(f"    }}, {len(ms['speeds'])}, {_c(ms['speeds'][1] - ms['speeds'][0])}, {{")
+        for re, im in zip(ms["re"], ms["im"]):
+            lines.append("        {" + ", ".join(f"{{{_c(a)}, {_c(b)}}}" for a, b in zip(re, im))
+                         + "},")
         lines.append("    }},")
     lines += ["};", "#endif", "", "#endif", ""]
     return "\n".join(lines)
@@ -181,7 +239,8 @@ def bay_model_description(version, docs, guid, source_files):
             f"beam={medium['beam']}, bay {float(medium['bay']):g} m: common-pole state-space "
             "fits of the causal receptance across the bay, blended over xi = (wheel_position "
             "mod bay)/bay (non-negative weights summing to 1: passive at every xi), stepped "
-            "exactly; rail_displacement includes the static deflection w0(xi). Valid 20-2500 "
+            "exactly; rail_displacement includes the static deflection w0(xi) and the "
+            "moving static load delta(xi; wheel_speed). Valid 20-2500 "
             f"Hz, vertical, one wheel. static_load {load:g} N only. Pads: "
             f"{', '.join(d['pad'] for d in docs)}.")
     head = native.description_head(version, ident, guid, desc, source_files,
@@ -281,27 +340,34 @@ def _documentation(version, docs):
             "sleepers</h1>"
             f"<p>Rail ({d['beam']}) on discrete supports, bay {float(d['bay']):g} m; pads "
             f"{', '.join(x['pad'] for x in docs)}; static load {float(d['static_load']):g} N. "
-            "q' = A q + B (F - Q), rail_displacement = w0(xi) + C(xi) q, xi = (x mod bay)/bay; "
+            "q' = A q + B (F - Q), rail_displacement = w0(xi) + delta(xi; V) + C(xi) q, "
+            "xi = (x mod bay)/bay; delta the moving static load at V = wheel_speed "
+            "(docs/model.md (12.4); 0 at V = 0, held beyond 300 km/h); "
             "C(xi) and w0(xi) the blend of the fits at the knots u_j = sin^2(pi xi_j) "
-            "(weights >= 0, sum 1). rail_velocity = (V/bay)(w0'(xi) + C'(xi) q) + C(xi) q'. "
+            "(weights >= 0, sum 1). rail_velocity = (V/bay)(w0'(xi) + delta'(xi; V) + "
+            "C'(xi) q) + C(xi) q'. "
             "The host sets wheel_position (at the communication point) and wheel_speed each "
             "step; over a step the position is x + V s. Valid 20-2500 Hz.</p>"
             "<table border='1'><tr><th>vr</th><th>name</th><th>causality</th><th>unit</th>"
             f"<th>description</th></tr>{rows}</table></body></html>")
 
 
-def build_bay_native(out, docs, src_dir, version="2.0", cross=True, params=None):
+def build_bay_native(out, docs, src_dir, version="2.0", cross=True, params=None,
+                     damping="causal"):
     """Build the native bay FMU for FMI ``version`` into folder ``out``; returns its path.
 
-    ``docs``: the bay-fit documents (one per pad, one beam); ``src_dir``: ``fmu_src``.
+    ``docs``: the bay-fit documents (one per pad, one beam); ``src_dir``: ``fmu_src``;
+    ``params`` (default: the default set) and ``damping`` (the fits' layer law) make the
+    moving static load's table (:func:`moving_static_table`) where a document has none.
     """
     src_dir = Path(src_dir)
+    docs = with_moving_static_load(params, docs, damping)
     ident = BAY2_NAME if version == "2.0" else BAY3_NAME
     sources = C_SOURCES[version]
     code = native.checked_sources(src_dir, sources + HEADERS, "bay FMU")
     guid2, guid3 = native.guids(hashlib.sha256(code + json.dumps(
         [[d["pad"], d["beam"], d["A"], d["B"], d["C"], d["knots_u"], d["static_deflection"],
-          d["static_load"], d["bay"]] for d in docs]).encode()))
+          d["static_load"], d["bay"], d["moving_static_load"]] for d in docs]).encode()))
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="railtrack_bay_") as tmp:
@@ -328,7 +394,7 @@ def build_bay_native(out, docs, src_dir, version="2.0", cross=True, params=None)
 SLAVE_NAME = "railtrack_bay_fmu.py"
 COMPACT_KEYS = ("pad", "beam", "support", "A", "B", "C", "knots_u", "knots_xi",
                 "static_deflection", "static_load", "bay", "damping", "pinned_pinned_frequency",
-                "switches", "parameter_digest", "bay_digest")
+                "switches", "parameter_digest", "bay_digest", "moving_static_load")
 
 
 def compact_bay_fit(doc):
@@ -356,7 +422,7 @@ def bay_fit_documents(params, beam):
     return docs
 
 
-def _build_bay_python(out, docs, params):
+def _build_bay_python(out, docs, params, damping="causal"):
     from ..extras import need
     from ..resources import FMU_SRC
     from .build import UNITS, _fix_model_description
@@ -368,7 +434,7 @@ def _build_bay_python(out, docs, params):
         tmp = Path(tmp)
         fits = tmp / "railtrack_bay_fits"
         fits.mkdir()
-        for d in docs:
+        for d in with_moving_static_load(params, docs, damping):
             (fits / f"{d['pad']}.json").write_text(json.dumps(compact_bay_fit(d)))
         (fits / "identity.json").write_text(json.dumps(bay_identity_doc(docs, params)))
         raw = tmp / "raw" / f"{BAY_PY_NAME}.fmu"
@@ -413,7 +479,7 @@ def build_bay_fmus(out=None, params_path=None, beam="euler-bernoulli", kinds=BAY
     if unknown:
         raise RailtrackError(f"unknown FMU kind {unknown[0]!r}; allowed: {', '.join(BAY_KINDS)}")
     params = load_parameters(params_path)
-    docs = bay_fit_documents(params, beam)
+    docs = with_moving_static_load(params, bay_fit_documents(params, beam))
     out = default_bay_out(beam) if out is None else Path(out)
     built = {}
     for kind in sorted(kinds, key=lambda k: k == "python"):

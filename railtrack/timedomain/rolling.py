@@ -47,11 +47,13 @@ CHECK_POSITIONS = (0.0, 0.125, 0.25, 0.375, 0.5)
 """Bay positions ξ at which the frozen track's step error is checked."""
 ROLLING_INPUTS = CUBIC_INPUTS + ("wheel_position", "wheel_speed")
 STATIC_LOAD_NOTE = (
-    "the static load's deflection under the moving wheel is taken quasi-static, w0(xi) "
-    "(docs/model.md section 12); against a moving-wheel FE track (medium pad, Timoshenko) "
-    "the smooth-rail lines are within 0.14 dB at V/d (80, 160 km/h) and +1.3 dB at 2V/d "
-    "at 80 km/h, but 4.6 dB low at 2V/d at 160 km/h")
-"""What the rolling model leaves out, in every rolling run's output
+    "the static load's deflection under the moving wheel is w0(xi) + delta(xi; V): the "
+    "quasi-static w0 and the moving static load delta of the linearised, space-time "
+    "periodic track (docs/model.md (12.4)), tabulated 0-300 km/h in the bay FMU and held "
+    "at 300 km/h beyond; against a moving-wheel FE track (medium pad, Timoshenko) the "
+    "smooth-rail lines are within 0.26 dB at V/d (80, 160 km/h), +0.06 dB at 2V/d at "
+    "160 km/h and +1.2 dB at 2V/d at 80 km/h")
+"""What the rolling model takes for the static load, in every rolling run's output
 (``static_load_model``; the numbers: tests/test_rolling_cross.py)."""
 HERMITE_TABLE = 128
 """Bay positions per bay at which the hermite scheme's sensitivities are identified."""

@@ -20,7 +20,9 @@ critically damped filter ``F̄`` of the force at that corner, every grid model d
 the weights to the end model (warning logged once). Multi-port FMUs (N >= 2 wheels) built
 with the bogie's load grid (``railtrack_load_fits/bogie.json``) serve any common static
 load of its range the same way (every wheel at ``static_load``; per-wheel
-``static_deflection[j]`` from the grid's per-wheel curves); without it, the parameter set's
+``static_deflection[j]`` from the grid's per-wheel curves), and per-wheel loads
+``static_load[j]`` within ±25 % of their mean (:meth:`_LoadGrid.track_at`: the dynamics of
+the common load at the mean, per-wheel static deflections); without it, the parameter set's
 load only.
 
 Over a step the force is the Taylor cubic about the step start
@@ -121,6 +123,9 @@ PORT_EXTRA = (
     ("static_deflection", "static rail deflection at the wheel under every wheel's "
      "static_load [m]"),
 )
+SPREAD_MAX = 0.25  # per-wheel static loads: each within ±25 % of their mean
+WHEEL_LOAD = ("static_load", "static load of this wheel [N], set before initialisation; 0 "
+              "(start): the common static_load; the wheels' loads within ±25 % of their mean")
 
 
 def port_variables(n_ports):
@@ -132,7 +137,9 @@ def port_variables(n_ports):
     (same value references 0, 1, 2, 10, 11, 12), then ``wheel_position[j]`` and
     ``static_deflection[j]`` for j = 1..N (13 .. 12 + 2N), then for j = 2..N the six
     flow variables ``contact_force[j]``, ``rail_displacement[j]``, ``rail_velocity[j]``,
-    ``contact_force_rate[j]``, ``_rate2[j]``, ``_rate3[j]`` (6 each, in that order).
+    ``contact_force_rate[j]``, ``_rate2[j]``, ``_rate3[j]`` (6 each, in that order), then
+    the parameters ``static_load[j]`` for j = 1..N (per-wheel loads, added last so that the
+    earlier value references stay; the native FMUs put them after their states).
     """
     if n_ports == 1:
         return list(VARIABLES) + [LOAD_FILTER]
@@ -144,6 +151,8 @@ def port_variables(n_ports):
                                                VARIABLES[10], VARIABLES[11], VARIABLES[12]))}
     for j in range(2, n_ports + 1):
         rows += [(k, f"{n}[{j}]", c, v, f"wheel {j}: {d}") for n, (k, _, c, v, d) in first.items()]
+    rows += [(Real, f"{WHEEL_LOAD[0]}[{j}]", _PAR, _FIXED, f"wheel {j}: {WHEEL_LOAD[1]}")
+             for j in range(1, n_ports + 1)]
     return rows
 
 
@@ -292,6 +301,7 @@ class _LoadGrid:
             raise ValueError("the load grid is not increasing or not finite")
         self._docs = grid
         self._models = [None] * len(grid)
+        self._dcs = [None] * len(grid)  # static matrices of the grid models
         self._blends = {}
         self._scheduled = {}
 
@@ -347,6 +357,48 @@ class _LoadGrid:
         w, m = self.w0, self.slope
         return ((6 * t ** 2 - 6 * t) * (w[j] - w[j + 1]) / h
                 + (3 * t ** 2 - 4 * t + 1) * m[j] + (3 * t ** 2 - 2 * t) * m[j + 1])
+
+    def static_matrix(self, F):
+        """Static compliance matrix ``α(ω → 0)`` (m/N, N × N) of the blend at the common
+        load ``F`` (N): the weighted grid models' ``-C A⁻¹ B``."""
+        j, lam = self.weights(F)
+        for i in (j, j + 1):
+            if self._dcs[i] is None:
+                m = self.model(i)
+                self._dcs[i] = -m.C @ np.linalg.solve(m.A, m.B)
+        return (1 - lam) * self._dcs[j] + lam * self._dcs[j + 1]
+
+    def wheel_deflections(self, loads):
+        """Static deflections (m, per wheel) under the per-wheel loads ``loads`` (N): wheel
+        ``p``'s deflection with every wheel at its own load ``F_p`` (the static curve), plus
+        the other wheels' load differences ``F_q − F_p`` through the transfer compliances,
+        averaged between ``F_p`` and the mean load (trapezoid along the path from the common
+        load ``F_p``: each wheel's own load sets the zones under it)."""
+        L = np.asarray(loads, dtype=float)
+        S_mean = self.static_matrix(float(L.mean()))
+        return np.array([self.static_deflection(float(L[p]), p)
+                         + 0.5 * (self.static_matrix(float(L[p]))[p] + S_mean[p]).dot(L - L[p])
+                         for p in range(self.n_ports)])
+
+    def track_at(self, loads):
+        """The model under per-wheel static loads ``loads`` (N): the dynamics of the common
+        load at their mean (:meth:`track`: passive and stable as every common-load blend),
+        the static deflections of :meth:`wheel_deflections`, each port linearised about its
+        own load. Equal loads: :meth:`track` itself."""
+        key = tuple(float(x) for x in loads)
+        if len(set(key)) == 1:
+            return self.track(key[0])
+        if key in self._blends:
+            return self._blends[key]
+        base = self.track(float(np.mean(key)))
+        track = base.__class__.__new__(base.__class__)
+        track.__dict__.update(base.__dict__)
+        track.w0 = self.wheel_deflections(key)
+        track.w00, track.static_load = float(track.w0[0]), np.array(key)
+        if len(self._blends) >= BLEND_CACHE:
+            self._blends.clear()
+        self._blends[key] = track
+        return track
 
     def track(self, F):
         """The model at the static load ``F`` (N, inside the range): the blend of its
@@ -546,6 +598,7 @@ class RailTrack(Fmi2Slave):
             next(iter(self._tracks))
         self.static_load = medium.static_load
         self.load_filter_frequency = 0.0
+        self._loads = [0.0] * N  # static_load[j] (N >= 2): 0 = the common static_load
         # port values as flat lists: inputs (the ports' total forces, then their rates 1..3,
         # the host's per-step vector) and outputs (displacements, then velocities)
         self._uin = [medium.static_load] * N + [0.0] * (3 * N)
@@ -561,7 +614,7 @@ class RailTrack(Fmi2Slave):
         self._active = None
         self._sched = None  # the _Scheduled track of a load-scheduled run
         self._xf = None  # its filter state (F̄, F̄')
-        self._selected = None  # (pad, static_load, filter) that _select last accepted
+        self._selected = None  # the _key() that _select last accepted
         self._cache = {}
         self._vrs = port_value_references(N)
         # the host's per-step vectors: the forces of all ports, then their rates 1..3
@@ -590,6 +643,9 @@ class RailTrack(Fmi2Slave):
                 getter = (lambda j=j: float(self._pos[j]))
             elif stem == "static_deflection" and idx:
                 getter = (lambda j=j: float(self._w0[j]))
+            elif stem == "static_load" and idx:
+                getter = (lambda j=j: float(self._loads[j]))
+                setter = (lambda v, j=j: self._loads.__setitem__(j, v))
             self.register_variable(kind(name, causality=causality, variability=variability,
                                         initial=initial, description=description,
                                         getter=getter, setter=setter))
@@ -601,10 +657,35 @@ class RailTrack(Fmi2Slave):
 
     # --- set-up ----------------------------------------------------------------------------
 
+    def _key(self):
+        return (self.pad, self.static_load, self.load_filter_frequency, tuple(self._loads))
+
+    def wheel_loads(self):
+        """The static load of every wheel (N): ``static_load[j]``, or ``static_load`` where
+        it is 0."""
+        return [x if x != 0.0 else self.static_load for x in self._loads]
+
+    def _check_wheel_loads(self, grid):
+        """Why the per-wheel loads are not served, or None."""
+        L = self.wheel_loads()
+        for j, x in enumerate(L):
+            if not (math.isfinite(x) and grid.load_min <= x <= grid.load_max):
+                return (f"static_load[{j + 1}] = {x!r} N is outside the range this "
+                        f"multi-port FMU serves: allowed {grid.load_min:.6g} to "
+                        f"{grid.load_max:.6g} N (0: the common static_load)")
+        mean = sum(L) / len(L)
+        worst = max(range(len(L)), key=lambda j: abs(L[j] - mean))
+        if abs(L[worst] - mean) > SPREAD_MAX * mean * (1 + 1e-12):
+            return (f"static_load[{worst + 1}] = {L[worst]!r} N differs from the wheels' mean "
+                    f"load {mean:.6g} N by {100 * abs(L[worst] / mean - 1):.4g} %: the "
+                    f"per-wheel loads must lie within ±{100 * SPREAD_MAX:g} % of their mean "
+                    f"(allowed {(1 - SPREAD_MAX) * mean:.6g} to {(1 + SPREAD_MAX) * mean:.6g} N)")
+        return None
+
     def _select(self):
         """Activate the model of the chosen pad, static load and load filter; returns an
         error message or None."""
-        key = (self.pad, self.static_load, self.load_filter_frequency)
+        key = self._key()
         if key == self._selected:
             return None
         if self.pad not in self._tracks:
@@ -620,13 +701,18 @@ class RailTrack(Fmi2Slave):
                 return (f"static_load = {F!r} N is outside the range this multi-port FMU "
                         f"serves: allowed {grid.load_min:.6g} to {grid.load_max:.6g} N "
                         f"(every wheel at it)")
-            track = grid.track(F)
+            error = self._check_wheel_loads(grid)
+            if error:
+                return error
+            track = grid.track_at(self.wheel_loads())
         elif self.n_ports > 1:
             track = self._tracks[self.pad]
-            if not math.isclose(F, track.static_load, rel_tol=1e-9):
-                return (f"static_load = {F!r} N, but this multi-port FMU serves "
-                        f"{track.static_load!r} N only (allowed range {track.static_load:.6g} "
-                        f"to {track.static_load:.6g} N)")
+            for j, x in enumerate(self.wheel_loads()):
+                if not math.isclose(x, track.static_load, rel_tol=1e-9):
+                    name = "static_load" if self._loads[j] == 0.0 else f"static_load[{j + 1}]"
+                    return (f"{name} = {x!r} N, but this multi-port FMU serves "
+                            f"{track.static_load!r} N only (allowed range "
+                            f"{track.static_load:.6g} to {track.static_load:.6g} N)")
         else:
             grid = self._grids[self.pad]
             if not grid.load_min <= F <= grid.load_max:
@@ -674,7 +760,8 @@ class RailTrack(Fmi2Slave):
         if not error:
             N = self.n_ports
             if not self._force_set:  # at rest in equilibrium under static_load
-                self._uin[:N] = [float(self.static_load)] * N
+                self._uin[:N] = ([float(self.static_load)] if N == 1 else
+                                 [float(x) for x in self.wheel_loads()])
             bad = [j for j in range(N) if not math.isfinite(self._uin[j])]
             if bad:
                 error = (f"{self._port_name('contact_force', bad[0])} must be finite, got "
@@ -721,7 +808,7 @@ class RailTrack(Fmi2Slave):
                     "failed or was not called)")
         if self._load_error:
             return self._load_error
-        if self._selected != (self.pad, self.static_load, self.load_filter_frequency):
+        if self._selected != self._key():
             error = self._select()
             if error:
                 return error
@@ -917,17 +1004,19 @@ class RailTrack(Fmi2Slave):
     # the state is a tuple of the values themselves, not copies: the state vector, the
     # outputs and the filter state are replaced by every step, never changed in place (the
     # one-port step writes only the input slots after the state); the inputs are copied
-    _STATE_KEYS = ("pad", "static_load", "filter", "time", "u", "x", "out", "xf", "phase")
+    _STATE_KEYS = ("pad", "static_load", "filter", "time", "u", "x", "out", "xf", "phase",
+                   "loads")
 
     def _get_fmu_state(self):
         return (self.pad, self.static_load, self.load_filter_frequency, self._time,
                 list(self._uin), self._x, self._out, self._xf,
-                (self._initialised, self._terminated))
+                (self._initialised, self._terminated), list(self._loads))
 
     def _set_fmu_state(self, state):
         self.pad, self.static_load, self.load_filter_frequency = state[:3]
+        self._loads = list(state[9])
         self._select()
-        self._time, uin, self._x, self._out, self._xf, phase = state[3:]
+        self._time, uin, self._x, self._out, self._xf, phase = state[3:9]
         self._uin = list(uin)
         self._initialised, self._terminated = phase
         self._ready = False

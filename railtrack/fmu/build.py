@@ -78,8 +78,11 @@ def _fix_model_description(xml_bytes, load_range=None):
         if real is not None and stem in UNITS:
             real.set("unit", UNITS[stem])
         if real is not None and stem in limits:
-            real.set("min", repr(float(limits[stem][0])))
-            real.set("max", repr(float(limits[stem][1])))
+            lo, hi = limits[stem]
+            if stem == "static_load" and "[" in sv.get("name"):  # static_load[j]: 0 = common
+                lo = 0.0
+            real.set("min", repr(float(lo)))
+            real.set("max", repr(float(hi)))
         if sv.get("initial") == "calculated" or (sv.get("causality") == "output"
                                                   and sv.get("initial") is None):
             initial.append(i)

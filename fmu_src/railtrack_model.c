@@ -133,6 +133,75 @@ static int fixed_blend(const rt_pad *pad, double F, int *first, double weight[2]
     return 2;
 }
 
+/* each wheel's static load, N: static_load[j], or static_load where it is 0 */
+static void wheel_loads(const rt_instance *m, double L[RT_NP])
+{
+    for (int p = 0; p < RT_NP; p++)
+        L[p] = RT_NP > 1 && m->d.loads[p] != 0.0 ? m->d.loads[p] : m->d.static_load;
+}
+
+#if RT_NP > 1
+#define RT_SPREAD_MAX 0.25   /* per-wheel loads: within +-25 % of their mean */
+
+/* the static matrix S (m/N) of the blend at the common load F: the fits' -C A^-1 B, weighted
+ * (a 2x2 block [[a, b], [-b, a]] x = -B: x = -[[a, -b], [b, a]] B / (a^2 + b^2)) */
+static void static_matrix(const rt_pad *pad, double F, double S[RT_NP][RT_NP])
+{
+    int first, n;
+    double w[2];
+    n = fixed_blend(pad, F, &first, w);
+    for (int p = 0; p < RT_NP; p++)
+        for (int q = 0; q < RT_NP; q++)
+            S[p][q] = 0.0;
+    for (int s = 0; s < n; s++) {
+        const rt_fit *f = &RT_FITS[first + s];
+        for (int k = 0; k < f->n_blocks; k++) {
+            const rt_block *b = &f->blocks[k];
+            for (int q = 0; q < RT_NP; q++) {
+                double x1, x2 = 0.0;
+                if (b->two) {
+                    const double r = b->a * b->a + b->b * b->b;
+                    x1 = -(b->a * b->B1[q] - b->b * b->B2[q]) / r;
+                    x2 = -(b->b * b->B1[q] + b->a * b->B2[q]) / r;
+                } else {
+                    x1 = -b->B1[q] / b->a;
+                }
+                for (int p = 0; p < RT_NP; p++)
+                    S[p][q] += w[s] * (b->C1[p] * x1 + (b->two ? b->C2[p] * x2 : 0.0));
+            }
+        }
+    }
+}
+#endif
+
+/* static deflections (m) under the per-wheel loads L: w0_p(F_p) of the static curve plus the
+ * other wheels' differences F_q - F_p through (S_pq(F_p) + S_pq(Fm)) / 2 (railtrack_model.h) */
+static void wheel_deflections(const rt_pad *pad, const double L[RT_NP], double w0[RT_NP])
+{
+#if RT_NP > 1
+    double Fm = 0.0, Sm[RT_NP][RT_NP], Sp[RT_NP][RT_NP];
+    int equal = 1;
+    for (int p = 0; p < RT_NP; p++) {
+        Fm += L[p];
+        equal = equal && L[p] == L[0];
+    }
+    if (!equal) {
+        static_matrix(pad, Fm / RT_NP, Sm);
+        for (int p = 0; p < RT_NP; p++) {
+            double w = static_curve(pad, L[p], p, NULL);
+            static_matrix(pad, L[p], Sp);
+            for (int q = 0; q < RT_NP; q++)
+                if (q != p)
+                    w += 0.5 * (Sp[p][q] + Sm[p][q]) * (L[q] - L[p]);
+            w0[p] = w;
+        }
+        return;
+    }
+#endif
+    for (int p = 0; p < RT_NP; p++)
+        w0[p] = static_curve(pad, L[0], p, NULL);
+}
+
 /* the pad and load the calculated parameters describe: the selected ones, else the pad set
  * (or the default) at static_load clamped to its range */
 static const rt_pad *shown_pad(const rt_instance *m, double *F)
@@ -150,6 +219,21 @@ static const rt_pad *shown_pad(const rt_instance *m, double *F)
     if (!(*F >= pad->load_min && *F <= pad->load_max))
         *F = pad->nominal;
     return pad;
+}
+
+/* the static deflection of port p that the calculated parameters show: the active one, else
+ * under the loads set so far (the common static curve at F where they are not served) */
+static double shown_deflection(const rt_instance *m, const rt_pad *pad, double F, int p)
+{
+    double L[RT_NP], w[RT_NP];
+    if (m->pad)
+        return m->w0[p];
+    wheel_loads(m, L);
+    for (int q = 0; q < RT_NP; q++)
+        if (!(L[q] >= pad->load_min && L[q] <= pad->load_max) || pad->count < 2)
+            return static_curve(pad, F, p, NULL);
+    wheel_deflections(pad, L, w);
+    return w[p];
 }
 
 static int blend_order(const rt_pad *pad, double F)
@@ -219,8 +303,17 @@ void rt_init(rt_instance *m, rt_log_fn log, void *log_ctx, int me)
 static void activate(rt_instance *m)
 {
     const rt_pad *pad = &RT_PADS[m->d.pad_index];
-    double F = m->d.static_load;
+    double F = 0.0, L[RT_NP];
     int off = 0;
+    int equal = 1;
+    wheel_loads(m, L);
+    for (int p = 0; p < RT_NP; p++) {
+        F += L[p];
+        equal = equal && L[p] == L[0];
+        m->F[p] = L[p];
+        m->key_loads[p] = m->d.loads[p];
+    }
+    F = equal ? L[0] : F / RT_NP;   /* the dynamics: the common load at the mean */
     m->pad = pad;
     m->scheduled = RT_NP == 1 && m->d.filter_hz > 0.0;
     m->wc = m->scheduled ? 2.0 * acos(-1.0) * m->d.filter_hz : 0.0;   /* rad/s */
@@ -236,8 +329,7 @@ static void activate(rt_instance *m)
         m->weight[1] = w[1];
     }
     m->order = blend_order(pad, F);
-    for (int p = 0; p < RT_NP; p++)
-        m->w0[p] = static_curve(pad, F, p, NULL);
+    wheel_deflections(pad, L, m->w0);
     memset(m->CB, 0, sizeof m->CB);
     m->n_blk = 0;
     for (int s = 0; s < m->n_models; s++) {
@@ -314,6 +406,41 @@ int rt_select(rt_instance *m)
                pad->load_max, RT_STATIC_LOAD_MIN, RT_STATIC_LOAD_MAX);
         return RT_ERROR;
     }
+#if RT_NP > 1
+    {
+        double L[RT_NP], Fm = 0.0, dev = 0.0;
+        int worst = 0;
+        wheel_loads(m, L);
+        for (int p = 0; p < RT_NP; p++) {
+            const int ok = pad->count < 2 ? fabs(L[p] - pad->nominal) <= 1e-9 * pad->nominal
+                                          : L[p] >= pad->load_min && L[p] <= pad->load_max;
+            if (!ok) {
+                rt_log(m, RT_ERROR, "logStatusError",
+                       "static_load[%d] = %.17g N is outside the range this multi-port FMU "
+                       "serves: allowed %.6g to %.6g N (0: the common static_load)", p + 1,
+                       L[p], pad->count < 2 ? pad->nominal : pad->load_min,
+                       pad->count < 2 ? pad->nominal : pad->load_max);
+                return RT_ERROR;
+            }
+            Fm += L[p];
+        }
+        Fm /= RT_NP;
+        for (int p = 0; p < RT_NP; p++)
+            if (fabs(L[p] - Fm) > dev) {
+                dev = fabs(L[p] - Fm);
+                worst = p;
+            }
+        if (dev > RT_SPREAD_MAX * Fm * (1.0 + 1e-12)) {
+            rt_log(m, RT_ERROR, "logStatusError",
+                   "static_load[%d] = %.17g N differs from the wheels' mean load %.6g N by "
+                   "%.4g %%: the per-wheel loads must lie within +-%g %% of their mean "
+                   "(allowed %.6g to %.6g N)", worst + 1, L[worst], Fm, 100.0 * dev / Fm,
+                   100.0 * RT_SPREAD_MAX, (1.0 - RT_SPREAD_MAX) * Fm,
+                   (1.0 + RT_SPREAD_MAX) * Fm);
+            return RT_ERROR;
+        }
+    }
+#endif
     if (!(m->d.filter_hz >= 0.0 && m->d.filter_hz <= RT_FILTER_MAX)) {
         rt_log(m, RT_ERROR, "logStatusError",
                "load_filter_frequency = %g Hz is outside its range: allowed 0 to %g Hz",
@@ -340,12 +467,16 @@ int rt_select(rt_instance *m)
                            names[k], p + 1, m->d.u[k][p]);
                 return RT_ERROR;
             }
-    for (int p = 0; p < RT_NP; p++)
-        if (!m->d.force_set[p])
-            m->d.u[0][p] = F;   /* never set: at rest in equilibrium under static_load */
+    {
+        double L[RT_NP];
+        wheel_loads(m, L);
+        for (int p = 0; p < RT_NP; p++)
+            if (!m->d.force_set[p])
+                m->d.u[0][p] = L[p];   /* never set: at rest in equilibrium under its load */
+    }
     m->d.pad_index = pi;
     if (m->key[0] != (double)pi || m->key[1] != F || m->key[2] != m->d.filter_hz
-        || !m->pad) {
+        || memcmp(m->key_loads, m->d.loads, sizeof m->key_loads) || !m->pad) {
         activate(m);
         memset(m->d.x, 0, sizeof m->d.x);
         m->d.xf[0] = F;
@@ -686,7 +817,7 @@ int rt_do_step(rt_instance *m, double t, double h)
     c = coeffs(m, h);
     memcpy(x0, m->d.x, sizeof x0);
     for (int p = 0; p < RT_NP; p++) {
-        u[0][p] = m->d.u[0][p] - m->d.static_load;
+        u[0][p] = m->d.u[0][p] - m->F[p];
         if (u[0][p] != 0.0)
             rest = 0;
         for (int k = 1; k < 4; k++) {
@@ -777,7 +908,7 @@ void rt_me_outputs(rt_instance *m)
         double F;
         const rt_pad *pad = shown_pad(m, &F);
         for (int p = 0; p < RT_NP; p++) {
-            m->d.disp[p] = static_curve(pad, F, p, NULL);
+            m->d.disp[p] = shown_deflection(m, pad, F, p);
             m->d.vel[p] = 0.0;
         }
         return;
@@ -802,7 +933,7 @@ void rt_me_outputs(rt_instance *m)
         }
         for (int r = 0; r < m->n_models; r++) {
             for (int q = 0; q < RT_NP; q++)
-                v[r] += m->CB[r][p][q] * (m->d.u[0][q] - m->d.static_load);
+                v[r] += m->CB[r][p][q] * (m->d.u[0][q] - m->F[q]);
             disp += m->weight[r] * y[r];
             vel += m->weight[r] * v[r];
         }
@@ -819,7 +950,7 @@ void rt_derivatives(const rt_instance *m, double *dx)
     if (!m->pad || m->scheduled)
         return;
     for (int p = 0; p < RT_NP; p++)
-        u0[p] = m->d.u[0][p] - m->d.static_load;
+        u0[p] = m->d.u[0][p] - m->F[p];
     for (int k = 0; k < m->n_blk; k++) {
         const rt_block *b = m->blk[k].b;
         const int i = m->blk[k].i;
@@ -863,6 +994,17 @@ int rt_set_real(rt_instance *m, unsigned vr, double value)
             m->d.filter_hz = value;
         return RT_OK;
     }
+    if (RT_NP > 1 && vr >= RT_VR_WHEEL_LOAD && vr < RT_VR_LAST) {
+        const unsigned p = vr - RT_VR_WHEEL_LOAD;
+        if (m->d.phase >= RT_RUNNING) {
+            rt_log(m, RT_ERROR, "logStatusError",
+                   "static_load[%u] is a fixed parameter: it cannot be set after "
+                   "initialisation (kept %.17g N)", p + 1, m->d.loads[p]);
+            return RT_ERROR;
+        }
+        m->d.loads[p] = value;
+        return RT_OK;
+    }
     if (vr >= RT_VR_STATE0 && vr < RT_VR_END) {
         rt_log(m, RT_ERROR, "logStatusError",
                "value reference %u is a state or derivative: set states with "
@@ -877,7 +1019,7 @@ int rt_set_real(rt_instance *m, unsigned vr, double value)
         else
             rt_log(m, RT_ERROR, "logStatusError",
                    "value reference %u is not a settable Real (inputs: 0, 10, 11, 12; "
-                   "parameter: 4)", vr);
+                   "parameters: 4, %d to %d)", vr, (int)RT_VR_WHEEL_LOAD, (int)RT_VR_LAST - 1);
         return RT_ERROR;
     }
     rt_log(m, RT_ERROR, "logStatusError", "unknown Real value reference %u", vr);
@@ -896,11 +1038,11 @@ int rt_get_real(rt_instance *m, unsigned vr, double *value)
         return RT_OK;
     case RT_P_DISP:
         /* before exit-initialisation: at rest under the static_load set so far */
-        *value = m->pad ? m->d.disp[port] : static_curve(pad, F, port, NULL);
+        *value = m->pad ? m->d.disp[port] : shown_deflection(m, pad, F, port);
         return RT_OK;
     case RT_P_VEL: *value = m->d.vel[port]; return RT_OK;
     case RT_P_POSITION: *value = f->position[port]; return RT_OK;
-    case RT_P_DEFLECTION: *value = static_curve(pad, F, port, NULL); return RT_OK;
+    case RT_P_DEFLECTION: *value = shown_deflection(m, pad, F, port); return RT_OK;
     default: break;
     }
     if (RT_NP == 1 && vr == RT_VR_FILTER) {
@@ -909,11 +1051,15 @@ int rt_get_real(rt_instance *m, unsigned vr, double *value)
     }
     switch (vr) {
     case RT_VR_STATIC_LOAD: *value = m->d.static_load; return RT_OK;
-    case RT_VR_STATIC_DEFLECTION: *value = static_curve(pad, F, 0, NULL); return RT_OK;
+    case RT_VR_STATIC_DEFLECTION: *value = shown_deflection(m, pad, F, 0); return RT_OK;
     case RT_VR_BAND_LOW: *value = f->band_low; return RT_OK;
     case RT_VR_BAND_HIGH: *value = f->band_high; return RT_OK;
     case RT_VR_TIME: *value = m->d.time; return RT_OK;
     default:
+        if (RT_NP > 1 && vr >= RT_VR_WHEEL_LOAD && vr < RT_VR_LAST) {
+            *value = m->d.loads[vr - RT_VR_WHEEL_LOAD];
+            return RT_OK;
+        }
         if (vr >= RT_VR_STATE0 && vr < RT_VR_END) {
             /* states and derivatives of the two blocks (RT_VR_STATE0, RT_VR_STATE1) */
             const int one = vr < RT_VR_STATE1;
@@ -1002,7 +1148,8 @@ int rt_set_state_data(rt_instance *m, const rt_data *d)
     m->d.pad[RT_PAD_LEN - 1] = '\0';
     if (d->pad_index >= 0) {
         if (!m->pad || m->key[0] != (double)d->pad_index || m->key[1] != d->static_load
-            || m->key[2] != d->filter_hz)
+            || m->key[2] != d->filter_hz
+            || memcmp(m->key_loads, d->loads, sizeof m->key_loads))
             activate(m);
     } else {
         m->pad = NULL;

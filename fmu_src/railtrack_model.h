@@ -15,6 +15,10 @@
  * F_j <= F <= F_j+1 in parallel, outputs weighted (1 - lam) and lam (lam linear in
  * sqrt(F - o_j), railtrack.loadfits.blend_weights); at a grid load one fit alone. The static
  * deflection w0(F) is the cubic Hermite curve through the grid's w0 with slopes dw0/dF.
+ * Several wheels at per-wheel loads F_p (static_load[j], within +-25 % of their mean Fm): the
+ * dynamics of the common load Fm, port p linearised about F_p, and
+ *     w0_p = w0_p(F_p) + sum_q (S_pq(F_p) + S_pq(Fm)) / 2 (F_q - F_p)
+ * with S the blend's static matrix at a common load (fmu_src/railtrack_fmu.py, _LoadGrid).
  *
  * Load-scheduled co-simulation (load_filter_frequency f_c > 0, one wheel, railtrack.scheduled):
  * Fm, the contact force F through the critically damped filter Fm'' = wc^2 (F - Fm) - 2 wc Fm',
@@ -68,7 +72,10 @@ enum {
     RT_VR_DER0 = RT_VR_STATE0 + RT_NX0,
     RT_VR_STATE1 = RT_VR_DER0 + RT_NX0,
     RT_VR_DER1 = RT_VR_STATE1 + (RT_NX - RT_NX0),
-    RT_VR_END = RT_VR_STATE0 + 2 * RT_NX
+    RT_VR_END = RT_VR_STATE0 + 2 * RT_NX,
+    /* several wheels: static_load[j], j = 1..N (after the states: earlier references kept) */
+    RT_VR_WHEEL_LOAD = RT_VR_END,
+    RT_VR_LAST = RT_VR_END + (RT_NP > 1 ? RT_NP : 0)
 };
 
 /* what a port variable is: 0..3 the force and its rates (index into rt_data.u) */
@@ -112,6 +119,7 @@ typedef struct {
     int warned;                        /* scheduled: the out-of-range warning was logged */
     double static_load;
     double filter_hz;                  /* load_filter_frequency, Hz (0: fixed load) */
+    double loads[RT_NP];               /* several wheels: static_load[j], N (0: static_load) */
     double u[4][RT_NP];                /* contact force (total, N) and its rates 1..3, per port */
     double x[RT_NX_ALL];               /* fixed load: lower neighbour's states, then upper's;
                                         * scheduled: every grid fit's, increasing load */
@@ -137,6 +145,8 @@ typedef struct {
     int n_models, first;               /* active fits RT_FITS[first .. first + n_models - 1] */
     double weight[RT_MODELS];          /* fixed load: the blend's weights */
     double w0[RT_NP];                  /* static deflection at static_load */
+    double F[RT_NP];                   /* each port's static load, N: the inputs' origin */
+    double key_loads[RT_NP];           /* the per-wheel loads the derived data are for */
     int order;                         /* order of the blend at static_load (fit_order) */
     int n_blk;
     rt_blk blk[RT_NB_ALL];

@@ -80,6 +80,9 @@ VARIABLES = (
 FILTER_ROW = (13, "load_filter_frequency", "Real", "parameter", "fixed", "Hz",
               "corner frequency of the load filter [Hz]: 0 the fixed-load model at static_load; "
               "> 0 load-scheduled co-simulation (model exchange: 0 only)")
+WHEEL_LOAD_TEXT = ("static load of this wheel [N], set before initialisation; 0 (start): the "
+                   "common static_load; the wheels' loads within +-25 % of their mean (the "
+                   "dynamics of the common load at the mean, per-wheel static deflections)")
 VR_TIME = 14  # one wheel; several: after the port variables (port_variables)
 VR_STATE0 = 15
 PORT_FLOWS = ((0, "contact_force"), (1, "rail_displacement"), (2, "rail_velocity"),
@@ -240,6 +243,10 @@ def model_description(version, docs, guid, source_files, load_fits=None):
              "calculated", None, {"derivative": state_vrs[i]},
              f"derivative of modal state {i + 1}") for i in range(nx)]
     rows += states[:nx0] + ders[:nx0] + states[nx0:] + ders[nx0:]
+    if N > 1:  # per-wheel loads after the states (RT_VR_WHEEL_LOAD): earlier references kept
+        rows += [(vr_state0 + 2 * nx + j, f"static_load[{j + 1}]", "Real", "parameter",
+                  "fixed", None, 0.0, {"unit": "N", "min": "0.0", "max": repr(hi)},
+                  f"wheel {j + 1}: {WHEEL_LOAD_TEXT}") for j in range(N)]
     index = {r[0]: k + 1 for k, r in enumerate(rows)}
     if version == "3.0":
         rows.insert(0, (vr_time, "time", "Float64", "independent", "continuous", None, None, {},

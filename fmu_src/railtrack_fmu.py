@@ -670,13 +670,13 @@ class RailTrack(Fmi2Slave):
         L = self.wheel_loads()
         for j, x in enumerate(L):
             if not (math.isfinite(x) and grid.load_min <= x <= grid.load_max):
-                return (f"static_load[{j + 1}] = {x!r} N is outside the range this "
+                return (f"static_load[{j + 1}] = {x:.17g} N is outside the range this "
                         f"multi-port FMU serves: allowed {grid.load_min:.6g} to "
                         f"{grid.load_max:.6g} N (0: the common static_load)")
         mean = sum(L) / len(L)
         worst = max(range(len(L)), key=lambda j: abs(L[j] - mean))
         if abs(L[worst] - mean) > SPREAD_MAX * mean * (1 + 1e-12):
-            return (f"static_load[{worst + 1}] = {L[worst]!r} N differs from the wheels' mean "
+            return (f"static_load[{worst + 1}] = {L[worst]:.17g} N differs from the wheels' mean "
                     f"load {mean:.6g} N by {100 * abs(L[worst] / mean - 1):.4g} %: the "
                     f"per-wheel loads must lie within ±{100 * SPREAD_MAX:g} % of their mean "
                     f"(allowed {(1 - SPREAD_MAX) * mean:.6g} to {(1 + SPREAD_MAX) * mean:.6g} N)")
@@ -705,6 +705,13 @@ class RailTrack(Fmi2Slave):
             if error:
                 return error
             track = grid.track_at(self.wheel_loads())
+            limit = max(grid.static_deflection(grid.load_max, p) for p in range(self.n_ports))
+            j = int(np.argmax(track.w0))
+            if track.w0[j] > limit * (1 + 1e-12):  # the served range ends at this deflection
+                return (f"static_load[{j + 1}] = {self.wheel_loads()[j]:.17g} N gives a static "
+                        f"rail deflection of {track.w0[j] * 1e3:.6g} mm at wheel {j + 1}, "
+                        f"beyond the largest this FMU serves ({limit * 1e3:.6g} mm, where "
+                        f"the range ends: the pad's applicability limit)")
         elif self.n_ports > 1:
             track = self._tracks[self.pad]
             for j, x in enumerate(self.wheel_loads()):

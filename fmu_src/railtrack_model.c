@@ -430,6 +430,25 @@ int rt_select(rt_instance *m)
                 dev = fabs(L[p] - Fm);
                 worst = p;
             }
+        if (dev <= RT_SPREAD_MAX * Fm * (1.0 + 1e-12) && pad->count >= 2) {
+            /* the served range ends at the largest wheel's deflection there */
+            double w[RT_NP], limit = 0.0;
+            int j = 0;
+            wheel_deflections(pad, L, w);
+            for (int p = 0; p < RT_NP; p++) {
+                const double e = static_curve(pad, pad->load_max, p, NULL);
+                limit = e > limit ? e : limit;
+                j = w[p] > w[j] ? p : j;
+            }
+            if (w[j] > limit * (1.0 + 1e-12)) {
+                rt_log(m, RT_ERROR, "logStatusError",
+                       "static_load[%d] = %.17g N gives a static rail deflection of %.6g mm "
+                       "at wheel %d, beyond the largest this FMU serves (%.6g mm, where the "
+                       "range ends: the pad's applicability limit)", j + 1, L[j], w[j] * 1e3,
+                       j + 1, limit * 1e3);
+                return RT_ERROR;
+            }
+        }
         if (dev > RT_SPREAD_MAX * Fm * (1.0 + 1e-12)) {
             rt_log(m, RT_ERROR, "logStatusError",
                    "static_load[%d] = %.17g N differs from the wheels' mean load %.6g N by "

@@ -215,3 +215,152 @@ def test_model_exchange_states_keep_the_fixed_builds_value_references(fmus, para
     m.freeInstance()
     assert np.array_equal(got_x, x) and np.array_equal(got_dx, np.array(dx))
     assert np.any(np.array(dx)[n0:] != 0)  # the added states are live at a non-grid load
+
+
+# --- per-wheel loads static_load[j] (issue 23 item 1's goal, item 4's two wheels) ----------
+
+UNEQUAL = (80e3, 100e3)  # the issue's two wheels
+
+
+@pytest.fixture(scope="module")
+def unzipped(fmus, tmp_path_factory):
+    from fmu_driver import unzip_all
+    return unzip_all(fmus, tmp_path_factory, prefix="wheels")
+
+
+def _wheels(unzipped, kind, loads, logging=False):
+    """An initialised instance with ``static_load[j] = loads[j]``."""
+    from fmu_driver import Instance
+    return Instance(unzipped, kind, {f"static_load[{j + 1}]": F for j, F in enumerate(loads)},
+                    name="wheels", logging=logging)
+
+
+def _fd_w0(params, loads):
+    """Per-wheel w0 of the finite-difference nonlinear beam under ``loads`` (N) at X."""
+    law = params.variant(PAD).law
+    k1, k2, k3 = law.slopes
+
+    def q(w):
+        return law.load(w), np.where(w < law.w12, k1, np.where(w < law.w23, k2, k3))
+
+    x, w = fd_equilibrium_line(q, params.EI, X, list(loads))
+    return np.interp(X, x, w)
+
+
+@pytest.mark.parametrize("kind", ["python", "native", "native3"])
+def test_two_wheels_at_80_and_100kN_static_deflections_against_the_fd_beam(
+        unzipped, params, kind):
+    """Two wheels at 80 and 100 kN (``static_load[1]``, ``[2]``): ``static_deflection[j]``
+    against the finite-difference nonlinear beam under the two unequal loads (the issue: 0.1
+    %); the common ``static_load`` stays the default of a wheel whose ``static_load[j]`` is 0,
+    and each port starts at rest under its own load."""
+    ref = _fd_w0(params, UNEQUAL)
+    s = _wheels(unzipped, kind, UNEQUAL)
+    got = np.array(s.get("static_deflection[1]", "static_deflection[2]"))
+    start = s.get("contact_force[1]", "contact_force[2]", "rail_displacement[1]",
+                  "rail_displacement[2]")
+    s.close()
+    err = np.max(np.abs(got / ref - 1))
+    print(f"{kind}: w0 {got} vs FD {ref}: {err:.1e}")
+    assert err <= 2e-5  # measured 6.4e-6 (the FD beam's own discretisation: 1.5e-6 at equal loads)
+    assert start[:2] == list(UNEQUAL) and np.allclose(start[2:], got, rtol=0, atol=0)
+    s = _wheels(unzipped, kind, (0.0, UNEQUAL[0]))  # wheel 1 at static_load (100 kN)
+    got = np.array(s.get("static_deflection[1]", "static_deflection[2]"))
+    s.close()
+    assert np.max(np.abs(got / _fd_w0(params, UNEQUAL[::-1]) - 1)) <= 2e-5
+
+
+def test_per_wheel_static_deflections_over_the_allowed_spread(unzipped, params):
+    """The per-wheel static rule at mean loads over the range and spreads up to the ±25 %
+    limit (PythonFMU; the native FMUs compute the same, checked at 80/100 kN above) against
+    the multi-wheel equilibrium under the unequal loads (the exact piecewise-affine beam,
+    checked against the finite-difference beam in test_multiwheel.py)."""
+    from railtrack.errors import ConvergenceError, ParameterError
+    from railtrack.frequency.multiwheel import solve_bogie_equilibrium
+    v = params.variant(PAD)
+    s = _wheels(unzipped, "python", UNEQUAL)
+    worst, rows, skipped, beyond = {}, 0, 0, []
+    for mean in np.linspace(27e3, 120e3, 12):
+        for a in (-0.25, -0.1, 0.1, 0.25):
+            loads = (mean * (1 + a), mean * (1 - a))
+            try:
+                ref = solve_bogie_equilibrium(v.law, params.EI, X, loads,
+                                              w_limit=v.w_limit).w0
+            except ConvergenceError:  # a zone under 5 mm: no reference there
+                skipped += 1
+                continue
+            except ParameterError:  # beyond the pad's limit: the FMU refuses it (below)
+                beyond.append(loads)
+                continue
+            s.fmu.reset()
+            s.fmu.setupExperiment(startTime=0.0)
+            s.set("static_load[1]", loads[0])
+            s.set("static_load[2]", loads[1])
+            s.initialise()
+            got = np.array(s.get("static_deflection[1]", "static_deflection[2]"))
+            err = float(np.max(np.abs(got / ref - 1)))
+            worst[abs(a)] = max(worst.get(abs(a), 0.0), err)
+            rows += 1
+    s.close()
+    for loads in beyond:
+        with pytest.raises(Exception):
+            _wheels(unzipped, "python", loads)
+    print(f"per-wheel w0 at {rows} load pairs ({skipped} without reference, {len(beyond)} "
+          "beyond the pad's limit, refused): worst "
+          + ", ".join(f"±{100 * a:g} %: {e:.1e}" for a, e in sorted(worst.items())))
+    assert rows >= 40
+    assert worst[0.1] <= 5e-4 and worst[0.25] <= 4e-3  # measured 1.6e-4, 1.7e-3
+
+
+@pytest.mark.parametrize("kind", ["python", "native"])
+def test_fmu_at_80_and_100kN_against_the_unequal_load_matrix(unzipped, params, fits, kind):
+    """Per-wheel loads 80 and 100 kN through fmpy, each port driven harmonically: the
+    dynamics are the common-load model at the mean (90 kN; equal to the FMU at a common 90
+    kN to 1e-9 of the largest entry), so the point and transfer receptance differ from the
+    analytical matrix under the unequal loads by what the mean-load matrix does (computed
+    here from the analytical matrices) plus the fit's own error (0.5 %)."""
+    from test_multiport_fmu import _harmonic
+    from railtrack.frequency.multiwheel import solve_bogie_equilibrium
+    v = params.variant(PAD)
+    freqs = np.array([6.0, 40.0, 110.0, 300.0, 700.0])
+    mean = float(np.mean(UNEQUAL))
+    exact = bogie_receptance(params, PAD, freqs, X, "causal", equilibrium=solve_bogie_equilibrium(
+        v.law, params.EI, X, UNEQUAL, w_limit=v.w_limit)).alpha
+    at_mean = bogie_receptance(params, PAD, freqs, X, "causal",
+                               load=mean).alpha
+    scale = np.abs(exact).max(axis=(1, 2))
+    method = float(np.max(np.abs(at_mean - exact).max(axis=(1, 2)) / scale))
+    resp = {}
+    for loads in (UNEQUAL, (mean, mean)):
+        s = _wheels(unzipped, kind, loads)
+        H = np.empty((freqs.size, 2, 2), dtype=complex)
+        for i, f in enumerate(freqs):
+            for port in (0, 1):
+                s.fmu.reset()
+                s.fmu.setupExperiment(startTime=0.0)
+                s.set("static_load[1]", loads[0])
+                s.set("static_load[2]", loads[1])
+                s.initialise()
+                H[i, :, port] = _harmonic(s.fmu, s.vr, f, port, loads=loads)
+        s.close()
+        resp[loads] = H
+    got = resp[UNEQUAL]
+    err = float(np.max(np.abs(got - exact).max(axis=(1, 2)) / scale))
+    same = float(np.max(np.abs(got - resp[(mean, mean)]).max(axis=(1, 2)) / scale))
+    print(f"{kind} at {UNEQUAL} N: {err:.2e} of the largest entry of the unequal-load matrix "
+          f"(mean-load matrix: {method:.2e}); against the FMU at a common {mean:g} N: "
+          f"{same:.1e}")
+    assert same <= 1e-9
+    assert err <= method + 5e-3
+
+
+@pytest.mark.parametrize("kind", ["python", "native", "native3"])
+def test_per_wheel_loads_beyond_the_spread_are_refused_naming_the_limit(unzipped, kind, capfd):
+    """Loads more than 25 % from their mean (55 and 100 kN: 29 %) fail exit-initialisation,
+    the log naming the wheel and the limit; 60 and 100 kN (25 %) are served."""
+    _wheels(unzipped, kind, (60e3, 100e3)).close()
+    with pytest.raises(Exception):
+        _wheels(unzipped, kind, (55e3, 100e3), logging=True)
+    log = "".join(capfd.readouterr())
+    assert "static_load[1] = 55000 N differs from the wheels' mean load 77500 N" in log, log
+    assert "25 % of their mean (allowed 58125 to 96875 N)" in log, log

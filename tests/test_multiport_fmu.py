@@ -54,11 +54,13 @@ def test_variables_and_validation(fmu, params):
     np.testing.assert_allclose(w0, eq.w0, rtol=1e-12, atol=0)
 
 
-def _harmonic(s, vr, f, port, amp=1e3, periods=14, per=256):
-    """Drive ``port`` with Q + amp cos(ωt) (the exact Taylor cubic at each step start);
-    the complex amplitude of both rail displacements per unit force, fitted over the last
-    four periods."""
+def _harmonic(s, vr, f, port, amp=1e3, periods=14, per=256, loads=None):
+    """Drive ``port`` with Q + amp cos(ωt) (the exact Taylor cubic at each step start; the
+    other port held at its Q; ``loads``: the two ports' Q, default ``static_load``); the
+    complex amplitude of both rail displacements per unit force, fitted over the last four
+    periods."""
     Q = s.getReal([vr["static_load"]])[0]
+    Qs = (Q, Q) if loads is None else tuple(loads)
     w = 2 * np.pi * f
     h = 1 / (f * per)
     cub = [vr[f"{n}[{k}]"] for n in ("contact_force", "contact_force_rate",
@@ -70,11 +72,10 @@ def _harmonic(s, vr, f, port, amp=1e3, periods=14, per=256):
     for k in range(n):
         t = k * h
         c, sn = np.cos(w * t), np.sin(w * t)
-        taylor = [Q + amp * c, -amp * w * sn, -amp * w * w * c, amp * w ** 3 * sn]
+        taylor = [amp * c, -amp * w * sn, -amp * w * w * c, amp * w ** 3 * sn]
         u = []
-        for d in taylor:
-            u += [d if port == 0 else (Q if d is taylor[0] else 0.0),
-                  d if port == 1 else (Q if d is taylor[0] else 0.0)]
+        for i, d in enumerate(taylor):
+            u += [(Qs[q] if i == 0 else 0.0) + (d if port == q else 0.0) for q in (0, 1)]
         s.setReal(cub, u)
         s.doStep(t, h)
         y[k] = s.getReal(out)

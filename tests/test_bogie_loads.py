@@ -259,7 +259,10 @@ def test_two_wheels_at_80_and_100kN_static_deflections_against_the_fd_beam(
     got = np.array(s.get("static_deflection[1]", "static_deflection[2]"))
     start = s.get("contact_force[1]", "contact_force[2]", "rail_displacement[1]",
                   "rail_displacement[2]")
+    s.fmu.doStep(0.0, 1e-3)  # at rest under the two loads: each port about its own load
+    rest = np.array(s.get("rail_displacement[1]", "rail_displacement[2]"))
     s.close()
+    assert np.max(np.abs(rest / got - 1)) <= 1e-12
     err = np.max(np.abs(got / ref - 1))
     print(f"{kind}: w0 {got} vs FD {ref}: {err:.1e}")
     assert err <= 2e-5  # measured 6.4e-6 (the FD beam's own discretisation: 1.5e-6 at equal loads)

@@ -779,6 +779,14 @@ class RailTrack(Fmi2Slave):
                 track = self._active
                 dF = np.asarray(self._uin[:N], dtype=float) - track.static_load
                 self._out = track.w0.tolist() + track.CB.dot(dF).tolist()
+        if not error and len(set(self.wheel_loads())) > 1 and self.n_ports > 1:
+            self._log_error(  # what the dynamics are (docs/loads-and-wheels.md)
+                "per-wheel loads: the dynamic model is the common-load one at their mean "
+                f"{float(np.mean(self.wheel_loads())):.6g} N (its error against the receptance "
+                "matrix under the unequal loads grows with their spread, most near the zone "
+                "transitions: see the documentation); the static deflections are per wheel",
+                Fmi2Status.warning,
+                _WARNING_CATEGORY)
         if error:
             self.log(error, Fmi2Status.error, _ERROR_CATEGORY)
             # PythonFMU reports a raised exception as fmi2Fatal: the only non-OK status here

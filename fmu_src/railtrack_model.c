@@ -506,6 +506,20 @@ int rt_select(rt_instance *m)
         sched_outputs(m);
     else
         rt_me_outputs(m);
+#if RT_NP > 1
+    for (int p = 1; p < RT_NP; p++)
+        if (m->F[p] != m->F[0]) {   /* what the dynamics are (docs/loads-and-wheels.md) */
+            double Fm = 0.0;
+            for (int q = 0; q < RT_NP; q++)
+                Fm += m->F[q] / RT_NP;
+            rt_log(m, RT_WARNING, "logStatusWarning",
+                   "per-wheel loads: the dynamic model is the common-load one at their mean "
+                   "%.6g N (its error against the receptance matrix under the unequal loads "
+                   "grows with their spread, most near the zone transitions: see the "
+                   "documentation); the static deflections are per wheel", Fm);
+            break;
+        }
+#endif
     return RT_OK;
 }
 

@@ -361,7 +361,9 @@ def test_fmu_at_80_and_100kN_against_the_unequal_load_matrix(unzipped, params, f
 def test_per_wheel_loads_beyond_the_spread_are_refused_naming_the_limit(unzipped, kind, capfd):
     """Loads more than 25 % from their mean (55 and 100 kN: 29 %) fail exit-initialisation,
     the log naming the wheel and the limit; 60 and 100 kN (25 %) are served."""
-    _wheels(unzipped, kind, (60e3, 100e3)).close()
+    _wheels(unzipped, kind, (60e3, 100e3), logging=True).close()
+    log = "".join(capfd.readouterr())  # served, saying what the dynamics are
+    assert "the dynamic model is the common-load one at their mean 80000 N" in log, log
     with pytest.raises(Exception):
         _wheels(unzipped, kind, (55e3, 100e3), logging=True)
     log = "".join(capfd.readouterr())

@@ -338,6 +338,11 @@ def documentation(docs, load_fits=None, version="2.0", kind="native", export="py
                    for vr, n, _, c, _, u, t in port_variables(n_ports(docs))[0])
     pads = ", ".join(sorted({d["pad"] for d in docs}))
     loads = f"{lo:g}" if lo == hi else f"{lo:g} to {hi:g}"
+    wheels = ("<p>Per-wheel loads: static_load[j] (after the variables below; value "
+              "references in modelDescription.xml), 0 = the common static_load, within +-25 % "
+              "of their mean: the dynamics of the common load at the mean, each port "
+              "linearised about its own load, static_deflection[j] per wheel.</p>"
+              if n_ports(docs) > 1 and lo < hi else "")
     if kind == "python":
         title = "RailTrack FMU (PythonFMU slave), FMI 2.0: co-simulation"
         via, rates = "", "all rates 0 is a zero-order hold."
@@ -378,7 +383,7 @@ def documentation(docs, load_fits=None, version="2.0", kind="native", export="py
             "load-scheduled model "
             "w = w0(Fm) + sum_i lam_i(Fm) y_i, y_i = alpha_i * (F - Fm), Fm the contact force "
             "through a critically damped 2nd-order filter at that corner frequency.</p>"
-            f"{host}"
+            f"{wheels}{host}"
             "<table border='1'><tr><th>vr</th><th>name</th><th>causality</th><th>unit</th>"
             f"<th>description</th></tr>{rows}</table></body></html>")
 

@@ -114,6 +114,7 @@ VR_FORCE = 0
 VR_OUTPUTS = [1, 2]  # rail_displacement, rail_velocity
 VR_CUBIC = [0, 10, 11, 12]  # contact_force and its three derivatives at the step start
 BOGIE_FIT = "bogie.json"  # a multi-port FMU carries this one fit (its pad only)
+WHEEL_LOAD_VRS = "wheel_loads.json"  # and the value references of its static_load[j]
 # port variables (name stem, causality, description); port j of N >= 2 is "stem[j]"
 PORT_FLOWS = ("contact_force", "rail_displacement", "rail_velocity", "contact_force_rate",
               "contact_force_rate2", "contact_force_rate3")
@@ -138,8 +139,9 @@ def port_variables(n_ports):
     ``static_deflection[j]`` for j = 1..N (13 .. 12 + 2N), then for j = 2..N the six
     flow variables ``contact_force[j]``, ``rail_displacement[j]``, ``rail_velocity[j]``,
     ``contact_force_rate[j]``, ``_rate2[j]``, ``_rate3[j]`` (6 each, in that order), then
-    the parameters ``static_load[j]`` for j = 1..N (per-wheel loads, added last so that the
-    earlier value references stay; the native FMUs put them after their states).
+    the parameters ``static_load[j]`` for j = 1..N (per-wheel loads, added last; a build
+    gives them the native FMUs' value references, after their states, in
+    ``railtrack_fits/wheel_loads.json``).
     """
     if n_ports == 1:
         return list(VARIABLES) + [LOAD_FILTER]
@@ -625,6 +627,13 @@ class RailTrack(Fmi2Slave):
 
         rows = {"contact_force": 0, "contact_force_rate": 1, "contact_force_rate2": 2,
                 "contact_force_rate3": 3}
+        try:  # a multi-port build names the value references of static_load[j]
+            wheel_vrs = [int(v) for v in json.loads(
+                (folder / FIT_FOLDER / WHEEL_LOAD_VRS).read_text())["value_references"]]
+        except (OSError, ValueError, KeyError, TypeError):
+            wheel_vrs = None  # their places in port_variables
+        if wheel_vrs is not None and len(wheel_vrs) != N:
+            wheel_vrs = None
         for kind, name, causality, variability, description in port_variables(N):
             initial = (Fmi2Initial.calculated if causality in (
                 Fmi2Causality.output, Fmi2Causality.calculatedParameter) else None)
@@ -646,6 +655,12 @@ class RailTrack(Fmi2Slave):
             elif stem == "static_load" and idx:
                 getter = (lambda j=j: float(self._loads[j]))
                 setter = (lambda v, j=j: self._loads.__setitem__(j, v))
+                if wheel_vrs:  # the native FMUs' value reference (after their states)
+                    var = kind(name, causality=causality, variability=variability,
+                               description=description, getter=getter, setter=setter)
+                    var.value_reference = wheel_vrs[j]
+                    self.vars[wheel_vrs[j]] = var
+                    continue
             self.register_variable(kind(name, causality=causality, variability=variability,
                                         initial=initial, description=description,
                                         getter=getter, setter=setter))

@@ -186,6 +186,16 @@ def description_head(version, ident, guid, desc, source_files,
     return head + _units_xml(version) + _log_categories() + ["  " + default_experiment_xml()]
 
 
+def wheel_load_vrs(docs, load_fits=None):
+    """Value references of ``static_load[j]``, j = 1..N, of a multi-port FMU (every kind):
+    after the native FMUs' model-exchange states and derivatives (``RT_VR_WHEEL_LOAD``), so
+    that no earlier reference moves. ``docs``, ``load_fits``: as :func:`model_description`."""
+    sets = pad_sets(docs, load_fits)
+    N = n_ports([d for st in sets for d in st["fits"]])
+    start = port_variables(N)[1] + 1 + 2 * state_counts(sets)[0]
+    return list(range(start, start + N))
+
+
 def model_description(version, docs, guid, source_files, load_fits=None):
     """``modelDescription.xml`` text of the native FMU, FMI ``version`` "2.0" or "3.0"
     (``load_fits``: as :func:`fit_header`)."""
@@ -244,9 +254,10 @@ def model_description(version, docs, guid, source_files, load_fits=None):
              f"derivative of modal state {i + 1}") for i in range(nx)]
     rows += states[:nx0] + ders[:nx0] + states[nx0:] + ders[nx0:]
     if N > 1:  # per-wheel loads after the states (RT_VR_WHEEL_LOAD): earlier references kept
-        rows += [(vr_state0 + 2 * nx + j, f"static_load[{j + 1}]", "Real", "parameter",
-                  "fixed", None, 0.0, {"unit": "N", "min": "0.0", "max": repr(hi)},
-                  f"wheel {j + 1}: {WHEEL_LOAD_TEXT}") for j in range(N)]
+        rows += [(vr, f"static_load[{j + 1}]", "Real", "parameter", "fixed", None, 0.0,
+                  {"unit": "N", "min": "0.0", "max": repr(hi)},
+                  f"wheel {j + 1}: {WHEEL_LOAD_TEXT}")
+                 for j, vr in enumerate(wheel_load_vrs(docs, load_fits))]
     index = {r[0]: k + 1 for k, r in enumerate(rows)}
     if version == "3.0":
         rows.insert(0, (vr_time, "time", "Float64", "independent", "continuous", None, None, {},
@@ -338,8 +349,8 @@ def documentation(docs, load_fits=None, version="2.0", kind="native", export="py
                    for vr, n, _, c, _, u, t in port_variables(n_ports(docs))[0])
     pads = ", ".join(sorted({d["pad"] for d in docs}))
     loads = f"{lo:g}" if lo == hi else f"{lo:g} to {hi:g}"
-    wheels = ("<p>Per-wheel loads: static_load[j] (after the variables below; value "
-              "references in modelDescription.xml), 0 = the common static_load, within +-25 % "
+    wheels = ("<p>Per-wheel loads: static_load[j] (value references after the native "
+              "FMUs' model-exchange states), 0 = the common static_load, within +-25 % "
               "of their mean: the dynamics of the common load at the mean, each port "
               "linearised about its own load, static_deflection[j] per wheel.</p>"
               if n_ports(docs) > 1 and lo < hi else "")

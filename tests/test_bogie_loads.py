@@ -369,3 +369,44 @@ def test_per_wheel_loads_beyond_the_spread_are_refused_naming_the_limit(unzipped
     log = "".join(capfd.readouterr())
     assert "static_load[1] = 55000 N differs from the wheels' mean load 77500 N" in log, log
     assert "25 % of their mean (allowed 58125 to 96875 N)" in log, log
+
+
+def test_model_exchange_at_per_wheel_loads_is_the_mean_load_model_about_each_load(fmus):
+    """The multi-port native FMU in model exchange at 80/100 kN: at rest under the two loads
+    the derivatives vanish and the outputs are the per-wheel static deflections; a force
+    step on port 1 gives the derivatives of the FMU at a common 90 kN under the same step
+    (each port linearised about its own load, the mean-load dynamics)."""
+    from ctypes import c_double
+    from fmpy.fmi2 import FMU2Model
+    path = fmus["native"]
+    md = read_model_description(str(path))
+    v = {x.name: x.valueReference for x in md.modelVariables}
+    n = md.numberOfContinuousStates
+    folder = extract(str(path))
+
+    def derivatives(loads, forces):
+        m = FMU2Model(guid=md.guid, unzipDirectory=folder,
+                      modelIdentifier=md.modelExchange.modelIdentifier, instanceName="me")
+        m.instantiate()
+        m.setupExperiment(startTime=0.0)
+        m.setReal([v["static_load[1]"], v["static_load[2]"]], list(loads))
+        m.enterInitializationMode()
+        m.exitInitializationMode()
+        m.enterContinuousTimeMode()
+        m.setReal([v["contact_force[1]"], v["contact_force[2]"]], list(forces))
+        m.setContinuousStates((c_double * n)(*np.zeros(n)), n)
+        dx = (c_double * n)()
+        m.getDerivatives(dx, n)
+        out = m.getReal([v["rail_displacement[1]"], v["rail_displacement[2]"],
+                         v["static_deflection[1]"], v["static_deflection[2]"]])
+        m.terminate()
+        m.freeInstance()
+        return np.array(dx), np.array(out)
+
+    dx, out = derivatives(UNEQUAL, UNEQUAL)
+    assert np.all(dx == 0) and np.array_equal(out[:2], out[2:])
+    step = 500.0
+    dx, _ = derivatives(UNEQUAL, (UNEQUAL[0] + step, UNEQUAL[1]))
+    mean = float(np.mean(UNEQUAL))
+    ref, _ = derivatives((mean, mean), (mean + step, mean))
+    assert np.any(ref != 0) and np.max(np.abs(dx - ref)) <= 1e-12 * np.max(np.abs(ref))

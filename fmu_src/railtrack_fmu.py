@@ -139,9 +139,9 @@ def port_variables(n_ports):
     ``static_deflection[j]`` for j = 1..N (13 .. 12 + 2N), then for j = 2..N the six
     flow variables ``contact_force[j]``, ``rail_displacement[j]``, ``rail_velocity[j]``,
     ``contact_force_rate[j]``, ``_rate2[j]``, ``_rate3[j]`` (6 each, in that order), then
-    the parameters ``static_load[j]`` for j = 1..N (per-wheel loads, added last; a build
-    gives them the native FMUs' value references, after their states, in
-    ``railtrack_fits/wheel_loads.json``).
+    the parameters ``static_load[j]`` for j = 1..N (per-wheel loads) and
+    ``load_filter_frequency``, added last; a build gives them the native FMUs' value
+    references, after their states, in ``railtrack_fits/wheel_loads.json``.
     """
     if n_ports == 1:
         return list(VARIABLES) + [LOAD_FILTER]
@@ -155,7 +155,7 @@ def port_variables(n_ports):
         rows += [(k, f"{n}[{j}]", c, v, f"wheel {j}: {d}") for n, (k, _, c, v, d) in first.items()]
     rows += [(Real, f"{WHEEL_LOAD[0]}[{j}]", _PAR, _FIXED, f"wheel {j}: {WHEEL_LOAD[1]}")
              for j in range(1, n_ports + 1)]
-    return rows
+    return rows + [(*LOAD_FILTER[:4], LOAD_FILTER[4] + " force (each wheel its own)")]
 
 
 def port_value_references(n_ports):
@@ -430,64 +430,88 @@ class _LoadGrid:
 class _Scheduled:
     """The load-scheduled track of one pad (MODEL.md 8): filter ``F̄'' = ω_c² (F − F̄) −
     2 ω_c F̄'`` and every grid model driven by ``F − F̄``; output
-    ``w0(F̄) + (1 − λ) y_j + λ y_{j+1}`` with the weights at ``F̄``."""
+    ``w0(F̄) + (1 − λ) y_j + λ y_{j+1}`` with the weights at ``F̄``.
+
+    N >= 2 ports (a bogie's grid): one filter per port, each wheel following its own force;
+    every grid model driven by the ports' ``F_p − F̄_p``; the weights at the mean of the
+    ``F̄_p`` and the per-wheel static deflections at the ``F̄_p``
+    (:meth:`_LoadGrid.wheel_deflections`), as at fixed per-wheel loads. The filter state is
+    ``(F̄_1, F̄_1', F̄_2, F̄_2', ...)``, the force polynomial ``(F_1..F_N, Ḟ_1..Ḟ_N, ...)``."""
 
     def __init__(self, grid, f_filter):
         self.grid = grid
+        N = self.N = grid.n_ports
         wc = 2 * math.pi * f_filter
-        self.Af = np.array([[0.0, 1.0], [-wc ** 2, -2 * wc]])
-        self.Bf = np.array([0.0, wc ** 2])
+        self.Af = np.kron(np.eye(N), [[0.0, 1.0], [-wc ** 2, -2 * wc]])
+        self.Bf = np.kron(np.eye(N), [[0.0], [wc ** 2]])  # (2N, N): the force at each port
         models = [grid.model(i) for i in range(len(grid.loads))]
         g, n = len(models), max(m.order for m in models)
         self.n = n
-        self.A, self.B, self.C = np.zeros((g, n, n)), np.zeros((g, n)), np.zeros((g, n))
+        self.A, self.B, self.C = np.zeros((g, n, n)), np.zeros((g, n, N)), np.zeros((g, N, n))
         for i, m in enumerate(models):
             k = m.order
-            self.A[i, :k, :k], self.B[i, :k], self.C[i, :k] = m.A, m.B[:, 0], m.C[0]
+            self.A[i, :k, :k], self.B[i, :k], self.C[i, :, :k] = m.A, m.B, m.C
         self.orders = [m.order for m in models]
         self._cache = {}
 
     def hold(self, h):
-        """Exact maps of the cubic hold of the total force ``(F, Ḟ, F̈, F⃛)``:
-        ``(Φ_ff (2,2), Γ_f (2,4), Φ_xf (g,n,2), Φ_xx (g,n,n), Γ_x (g,n,4))`` from the
-        matrix exponential of (filter, grid model i, input polynomial)."""
+        """Exact maps of the cubic hold of the total forces ``(F, Ḟ, F̈, F⃛)`` (4N):
+        ``(Φ_ff (2N,2N), Γ_f (2N,4N), Φ_xf (g,n,2N), Φ_xx (g,n,n), Γ_x (g,n,4N))`` from the
+        matrix exponential of (filters, grid model i, input polynomial)."""
         pair = self._cache.get(h)
         if pair is not None:
             return pair
         from scipy.linalg import expm
         g, n = self.A.shape[:2]
-        Pxf, Pxx, Gx = np.zeros((g, n, 2)), np.zeros((g, n, n)), np.zeros((g, n, 4))
+        N = self.N
+        f = 2 * N  # filter states, then the model's, then the polynomial's
+        Pxf, Pxx, Gx = np.zeros((g, n, f)), np.zeros((g, n, n)), np.zeros((g, n, 4 * N))
         Pff = Gf = None
         for i, k in enumerate(self.orders):
-            M = np.zeros((6 + k, 6 + k))
-            M[:2, :2], M[:2, 2 + k] = self.Af, self.Bf
-            M[2:2 + k, 0] = -self.B[i, :k]  # input of the grid model: F − F̄
-            M[2:2 + k, 2:2 + k] = self.A[i, :k, :k]
-            M[2:2 + k, 2 + k] = self.B[i, :k]
-            M[2 + k:5 + k, 3 + k:6 + k] = np.eye(3)  # (F, Ḟ, F̈, F⃛)' = (Ḟ, F̈, F⃛, 0)
+            M = np.zeros((f + k + 4 * N, f + k + 4 * N))
+            M[:f, :f], M[:f, f + k:f + k + N] = self.Af, self.Bf
+            M[f:f + k, 0:f:2] = -self.B[i, :k]  # input of the grid model: F − F̄
+            M[f:f + k, f:f + k] = self.A[i, :k, :k]
+            M[f:f + k, f + k:f + k + N] = self.B[i, :k]
+            # (F, Ḟ, F̈, F⃛)' = (Ḟ, F̈, F⃛, 0), per port
+            M[f + k:f + k + 3 * N, f + k + N:] = np.eye(3 * N)
             E = expm(M * h)
-            Pff, Gf = E[:2, :2], E[:2, 2 + k:]
-            Pxf[i, :k], Pxx[i, :k, :k], Gx[i, :k] = E[2:2 + k, :2], E[2:2 + k, 2:2 + k], \
-                E[2:2 + k, 2 + k:]
+            Pff, Gf = E[:f, :f], E[:f, f + k:]
+            Pxf[i, :k], Pxx[i, :k, :k], Gx[i, :k] = E[f:f + k, :f], E[f:f + k, f:f + k], \
+                E[f:f + k, f + k:]
         if len(self._cache) >= CACHE_SIZE:
             self._cache.clear()
         pair = self._cache[h] = (Pff, Gf, Pxf, Pxx, Gx)
         return pair
 
     def outputs(self, xf, X, force_end):
-        """``(w, w')`` at the filter state ``xf`` and model states ``X`` (g, n) under the
-        force ``force_end`` (N); ``w'`` leaves out the moving weights' term ``λ' y``."""
+        """``[w_1..w_N, w'_1..w'_N]`` at the filter state ``xf`` and model states ``X``
+        (g, n) under the forces ``force_end`` (N; one port: a number); ``w'`` leaves out
+        the moving weights' term ``λ' y`` (and, N >= 2, uses the static matrix at the mean
+        for the static curve's rate)."""
         grid = self.grid
+        if self.N > 1:
+            Fb, dFb = xf[0::2], xf[1::2]
+            mean = float(np.mean(Fb))
+            j, lam = grid.weights(mean)
+            w = grid.wheel_deflections(Fb)
+            vel = grid.static_matrix(mean).dot(dFb)
+            u = np.asarray(force_end, dtype=float) - Fb
+            for k, wt in ((0, 1 - lam), (1, lam)):
+                c, x = self.C[j + k], X[j + k]
+                w = w + wt * c.dot(x)
+                vel = vel + wt * c.dot(self.A[j + k].dot(x) + self.B[j + k].dot(u))
+            return w.tolist() + vel.tolist()
         j, lam = grid.weights(xf[0])
-        c = self.C[j:j + 2]
+        c = self.C[j:j + 2, 0]
         x = X[j:j + 2]
         wts = (1 - lam, lam)
         dyn = wts[0] * float(c[0] @ x[0]) + wts[1] * float(c[1] @ x[1])
         u = force_end - xf[0]
         vel = grid.static_compliance(xf[0]) * xf[1]
         for k in range(2):
-            vel += wts[k] * float(c[k] @ (self.A[j + k] @ x[k] + self.B[j + k] * u))
-        return grid.static_deflection(xf[0]) + dyn, vel
+            vel += wts[k] * float(c[k] @ (self.A[j + k] @ x[k] + self.B[j + k, :, 0] * u))
+        return [grid.static_deflection(xf[0]) + dyn, vel]
 
 
 _SHARED = {}  # (resource name, digest of its bytes) -> its parsed model, for every instance
@@ -627,13 +651,11 @@ class RailTrack(Fmi2Slave):
 
         rows = {"contact_force": 0, "contact_force_rate": 1, "contact_force_rate2": 2,
                 "contact_force_rate3": 3}
-        try:  # a multi-port build names the value references of static_load[j]
-            wheel_vrs = [int(v) for v in json.loads(
-                (folder / FIT_FOLDER / WHEEL_LOAD_VRS).read_text())["value_references"]]
-        except (OSError, ValueError, KeyError, TypeError):
-            wheel_vrs = None  # their places in port_variables
-        if wheel_vrs is not None and len(wheel_vrs) != N:
-            wheel_vrs = None
+        try:  # a multi-port build names the value references of its added parameters
+            placed = {str(k): int(v) for k, v in json.loads(
+                (folder / FIT_FOLDER / WHEEL_LOAD_VRS).read_text())["value_references"].items()}
+        except (OSError, ValueError, KeyError, TypeError, AttributeError):
+            placed = {}  # their places in port_variables
         for kind, name, causality, variability, description in port_variables(N):
             initial = (Fmi2Initial.calculated if causality in (
                 Fmi2Causality.output, Fmi2Causality.calculatedParameter) else None)
@@ -655,12 +677,15 @@ class RailTrack(Fmi2Slave):
             elif stem == "static_load" and idx:
                 getter = (lambda j=j: float(self._loads[j]))
                 setter = (lambda v, j=j: self._loads.__setitem__(j, v))
-                if wheel_vrs:  # the native FMUs' value reference (after their states)
-                    var = kind(name, causality=causality, variability=variability,
-                               description=description, getter=getter, setter=setter)
-                    var.value_reference = wheel_vrs[j]
-                    self.vars[wheel_vrs[j]] = var
-                    continue
+            elif stem == "load_filter_frequency" and N > 1:
+                getter = (lambda: float(self.load_filter_frequency))
+                setter = (lambda v: setattr(self, "load_filter_frequency", v))
+            if name in placed and N > 1:  # the native FMUs' value reference (after states)
+                var = kind(name, causality=causality, variability=variability,
+                           description=description, getter=getter, setter=setter)
+                var.value_reference = placed[name]
+                self.vars[placed[name]] = var
+                continue
             self.register_variable(kind(name, causality=causality, variability=variability,
                                         initial=initial, description=description,
                                         getter=getter, setter=setter))
@@ -710,6 +735,9 @@ class RailTrack(Fmi2Slave):
         if not math.isfinite(F):
             return f"static_load must be finite, got {F!r}"
         sched = None
+        if not (math.isfinite(f_filter) and 0.0 <= f_filter <= FILTER_MAX):
+            return (f"load_filter_frequency = {f_filter!r} Hz is outside the allowed "
+                    f"range 0 to {FILTER_MAX:g} Hz")
         if self.n_ports > 1 and self.pad in self._grids:  # any common load of the grid
             grid = self._grids[self.pad]
             if not grid.load_min <= F <= grid.load_max:
@@ -727,8 +755,13 @@ class RailTrack(Fmi2Slave):
                         f"rail deflection of {track.w0[j] * 1e3:.6g} mm at wheel {j + 1}, "
                         f"beyond the largest this FMU serves ({limit * 1e3:.6g} mm, where "
                         f"the range ends: the pad's applicability limit)")
+            if f_filter > 0:  # each wheel follows its own load
+                sched = grid.scheduled(f_filter)
         elif self.n_ports > 1:
             track = self._tracks[self.pad]
+            if f_filter > 0:
+                return (f"load_filter_frequency = {f_filter!r} Hz: this multi-port FMU was "
+                        "built without a load grid (its fixed load only); allowed: 0")
             for j, x in enumerate(self.wheel_loads()):
                 if not math.isclose(x, track.static_load, rel_tol=1e-9):
                     name = "static_load" if self._loads[j] == 0.0 else f"static_load[{j + 1}]"
@@ -740,9 +773,6 @@ class RailTrack(Fmi2Slave):
             if not grid.load_min <= F <= grid.load_max:
                 return (f"static_load = {F!r} N is outside the range served with pad "
                         f"{self.pad!r}: allowed {grid.load_min:.6g} to {grid.load_max:.6g} N")
-            if not (math.isfinite(f_filter) and 0.0 <= f_filter <= FILTER_MAX):
-                return (f"load_filter_frequency = {f_filter!r} Hz is outside the allowed "
-                        f"range 0 to {FILTER_MAX:g} Hz")
             track = grid.track(F)
             if f_filter > 0:
                 sched = grid.scheduled(f_filter)
@@ -751,9 +781,10 @@ class RailTrack(Fmi2Slave):
         if sched is None:  # one port: the state, then the step's four input slots (do_step)
             self._x = np.zeros(track.order + (4 if self.n_ports == 1 else 0))
             self._xf = None
-        else:  # at rest in equilibrium under static_load
+        else:  # at rest in equilibrium under static_load (each wheel's)
             self._x = np.zeros((len(grid.loads), sched.n))
-            self._xf = np.array([F, 0.0])
+            self._xf = (np.array([F, 0.0]) if self.n_ports == 1 else
+                        np.array([[x, 0.0] for x in self.wheel_loads()]).reshape(-1))
         N = self.n_ports
         self._w0[:] = track.w0
         self.static_deflection = float(track.w0[0])
@@ -789,7 +820,8 @@ class RailTrack(Fmi2Slave):
                 error = (f"{self._port_name('contact_force', bad[0])} must be finite, got "
                          f"{self._uin[bad[0]]!r}")
             elif self._sched is not None:  # the outputs at rest under the force the host set
-                self._out = list(self._sched.outputs(self._xf, self._x, self._uin[0]))
+                self._out = self._sched.outputs(self._xf, self._x,
+                                                self._uin[0] if N == 1 else self._uin[:N])
             else:  # w0 and the force's direct feed-through to the velocity, as in each step
                 track = self._active
                 dF = np.asarray(self._uin[:N], dtype=float) - track.static_load
@@ -925,21 +957,30 @@ class RailTrack(Fmi2Slave):
             X += Pxf @ xf
             X += Gx @ u
             xf = Pff @ xf + Gf @ u
-            F_end = u[0] + h * (u[1] + h * (u[2] / 2 + h * u[3] / 6))
-            out = list(sched.outputs(xf, X, F_end)) if np.isfinite(xf).all() else [math.nan]
+            N = sched.N
+            if N == 1:
+                F_end = u[0] + h * (u[1] + h * (u[2] / 2 + h * u[3] / 6))
+            else:
+                U = np.reshape(u, (4, N))
+                F_end = U[0] + h * (U[1] + h * (U[2] / 2 + h * U[3] / 6))
+            out = sched.outputs(xf, X, F_end) if np.isfinite(xf).all() else [math.nan]
         if not math.isfinite(sum(out)):  # the matrix exponential overflowed: a step that long
-            if any(u[1:]):  # state kept
+            if any(u[N:]):  # state kept
                 return self._refuse(f"over a step of {h!r} s the force's Taylor cubic "
                                     "(contact_force_rate, _rate2, _rate3) gives a non-finite "
                                     "state; take shorter steps or hold the force")
             # a held force: the filter has reached it and the grid models are at rest
-            xf, X = np.array([u[0], 0.0]), np.zeros_like(self._x)
-            out = list(sched.outputs(xf, X, u[0]))
+            xf = np.array([[x, 0.0] for x in u[:N]]).reshape(-1)
+            X = np.zeros_like(self._x)
+            out = sched.outputs(xf, X, u[0] if N == 1 else u[:N])
         self._x, self._xf = X, xf
         grid = sched.grid
-        if not grid.load_min <= xf[0] <= grid.load_max and "range" not in self._warned:
+        Fb = xf[0::2]
+        if (not (grid.load_min <= Fb.min() and Fb.max() <= grid.load_max)
+                and "range" not in self._warned):
             self._warned.add("range")
-            self._log_error(f"the filtered load {xf[0]:.6g} N at t = {current_time + h:.6g} s "
+            bad = Fb[np.argmax(np.abs(Fb - np.clip(Fb, grid.load_min, grid.load_max)))]
+            self._log_error(f"the filtered load {bad:.6g} N at t = {current_time + h:.6g} s "
                             f"left the served range {grid.load_min:.6g} to "
                             f"{grid.load_max:.6g} N: the model is held at the range end "
                             "(warned once)", Fmi2Status.warning, _WARNING_CATEGORY)

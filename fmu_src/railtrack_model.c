@@ -466,6 +466,13 @@ int rt_select(rt_instance *m)
                m->d.filter_hz, RT_FILTER_MAX);
         return RT_ERROR;
     }
+    if (RT_NP > 1 && m->d.filter_hz > 0.0) {
+        rt_log(m, RT_ERROR, "logStatusError",
+               "load_filter_frequency = %g Hz: the multi-port native FMUs serve only 0 (the "
+               "model at the static loads); the PythonFMU has each wheel follow its own load",
+               m->d.filter_hz);
+        return RT_ERROR;
+    }
     if (m->me && m->d.filter_hz > 0.0) {
         rt_log(m, RT_ERROR, "logStatusError",
                "load_filter_frequency = %g Hz: model exchange supports only 0 (the fixed-load "
@@ -1012,7 +1019,8 @@ int rt_set_real(rt_instance *m, unsigned vr, double value)
             m->d.force_set[port] = 1;
         return RT_OK;
     }
-    if (vr == RT_VR_STATIC_LOAD || (RT_NP == 1 && vr == RT_VR_FILTER)) {
+    if (vr == RT_VR_STATIC_LOAD || (RT_NP == 1 && vr == RT_VR_FILTER)
+        || (RT_NP > 1 && vr == RT_VR_PORT_FILTER)) {
         const int load = vr == RT_VR_STATIC_LOAD;
         if (m->d.phase >= RT_RUNNING) {
             rt_log(m, RT_ERROR, "logStatusError",
@@ -1052,7 +1060,7 @@ int rt_set_real(rt_instance *m, unsigned vr, double value)
         else
             rt_log(m, RT_ERROR, "logStatusError",
                    "value reference %u is not a settable Real (inputs: 0, 10, 11, 12; "
-                   "parameters: 4, %d to %d)", vr, (int)RT_VR_WHEEL_LOAD, (int)RT_VR_LAST - 1);
+                   "parameters: 4, %d to %d)", vr, (int)RT_VR_WHEEL_LOAD, (int)RT_VR_PORT_FILTER);
         return RT_ERROR;
     }
     rt_log(m, RT_ERROR, "logStatusError", "unknown Real value reference %u", vr);
@@ -1078,7 +1086,7 @@ int rt_get_real(rt_instance *m, unsigned vr, double *value)
     case RT_P_DEFLECTION: *value = shown_deflection(m, pad, F, port); return RT_OK;
     default: break;
     }
-    if (RT_NP == 1 && vr == RT_VR_FILTER) {
+    if ((RT_NP == 1 && vr == RT_VR_FILTER) || (RT_NP > 1 && vr == RT_VR_PORT_FILTER)) {
         *value = m->d.filter_hz;
         return RT_OK;
     }

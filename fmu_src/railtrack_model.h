@@ -75,7 +75,8 @@ enum {
     RT_VR_END = RT_VR_STATE0 + 2 * RT_NX,
     /* several wheels: static_load[j], j = 1..N (after the states: earlier references kept) */
     RT_VR_WHEEL_LOAD = RT_VR_END,
-    RT_VR_LAST = RT_VR_END + (RT_NP > 1 ? RT_NP : 0)
+    RT_VR_LAST = RT_VR_END + (RT_NP > 1 ? RT_NP : 0),
+    RT_VR_PORT_FILTER = RT_VR_LAST  /* several wheels: load_filter_frequency (0 only here) */
 };
 
 /* what a port variable is: 0..3 the force and its rates (index into rt_data.u) */

@@ -410,3 +410,48 @@ def test_model_exchange_at_per_wheel_loads_is_the_mean_load_model_about_each_loa
     mean = float(np.mean(UNEQUAL))
     ref, _ = derivatives((mean, mean), (mean + step, mean))
     assert np.any(ref != 0) and np.max(np.abs(dx - ref)) <= 1e-12 * np.max(np.abs(ref))
+
+
+def test_each_wheel_follows_its_own_load_with_the_load_filter(unzipped, params):
+    """Load following in the multi-port PythonFMU (``load_filter_frequency`` = 2 Hz): wheel
+    1 ramps 50 → 40 kN over 4 s while wheel 2 stays at 45 kN, through the force inputs
+    (the Taylor cubic of the ramp, h = 2 ms); each ``rail_displacement[j]`` against the
+    multi-wheel equilibrium under the two loads of that instant (the exact piecewise-affine
+    beam), at 12 instants; with the filter at 0 the FMU stays at the start loads' state."""
+    from railtrack.frequency.multiwheel import solve_bogie_equilibrium
+    v = params.variant(PAD)
+    h, T, n = 2e-3, 4.0, 2500  # 5 s: the ramp and 1 s held
+
+    def load(t):
+        return np.array([50e3 - 10e3 * min(t / T, 1.0), 45e3]), \
+            np.array([-10e3 / T if t < T else 0.0, 0.0])
+
+    runs = {}
+    for f_filter in (2.0, 0.0):
+        from fmu_driver import Instance
+        s = Instance(unzipped, "python", {"static_load[1]": 50e3, "static_load[2]": 45e3,
+                                          "load_filter_frequency": f_filter})
+        names = [f"{k}[{j}]" for k in ("contact_force", "contact_force_rate") for j in (1, 2)]
+        out, t = [], 0.0
+        for k in range(n):
+            F, dF = load(t)
+            for name, value in zip(names, [*F, *dF]):
+                s.set(name, value)
+            s.fmu.doStep(t, h)
+            t += h
+            out.append(s.get("rail_displacement[1]", "rail_displacement[2]"))
+        s.close()
+        runs[f_filter] = np.array(out)
+    times = (np.arange(n) + 1) * h
+    pick = np.linspace(n // 12, n - 1, 12).astype(int)
+    worst = 0.0
+    for k in pick:
+        ref = solve_bogie_equilibrium(v.law, params.EI, X, load(times[k])[0],
+                                      w_limit=v.w_limit).w0
+        worst = max(worst, float(np.max(np.abs(runs[2.0][k] / ref - 1))))
+    end = solve_bogie_equilibrium(v.law, params.EI, X, load(T)[0], w_limit=v.w_limit).w0
+    frozen = float(np.max(np.abs(runs[0.0][-1] / end - 1)))
+    print(f"bogie load following 2 Hz: worst {worst:.2e} against the equilibrium at 12 "
+          f"instants; without the filter {frozen:.2e} off at the end")
+    assert worst <= 1e-3  # measured 3.0e-4
+    assert frozen > 10 * worst  # the fixed-load model does not follow (5.9e-3)

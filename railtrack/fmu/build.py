@@ -29,7 +29,8 @@ from ..extras import need
 from ..statespace.fits import bogie_layout, load_bogie_fit, load_fit
 from ..statespace.bogieloadfits import bogie_load_fits_path, read_bogie_load_fits
 from ..statespace.loadfits import read_load_fits
-from .native import default_experiment_xml, documentation, served_range, wheel_load_vrs
+from .native import (default_experiment_xml, documentation, port_parameter_vrs,
+                     served_range)
 from .pyexport import build_export_library, export_choice
 from ..resources import FMU_BUILD_DIR, FMU_SRC, scratch_dir
 from ..track.parameters import PAD_NAMES, load_parameters
@@ -175,9 +176,9 @@ def build_fmu(out=DEFAULT_OUT, params_path=None, positions=None, export=None):
         source = ENTRY_SOURCE
         if len(docs) == 1:
             (fits / "bogie.json").write_text(json.dumps(docs[0]))
-            # static_load[j] at the native FMUs' value references (after their states)
+            # static_load[j], load_filter_frequency at the native FMUs' value references
             (fits / WHEEL_LOADS).write_text(json.dumps(
-                {"value_references": wheel_load_vrs(docs, full_load_docs)}))
+                {"value_references": port_parameter_vrs(docs, full_load_docs)}))
             if load_docs:  # the bogie's load grid beside its fit
                 grids = tmp / "railtrack_load_fits"
                 grids.mkdir()

@@ -186,14 +186,16 @@ def description_head(version, ident, guid, desc, source_files,
     return head + _units_xml(version) + _log_categories() + ["  " + default_experiment_xml()]
 
 
-def wheel_load_vrs(docs, load_fits=None):
-    """Value references of ``static_load[j]``, j = 1..N, of a multi-port FMU (every kind):
-    after the native FMUs' model-exchange states and derivatives (``RT_VR_WHEEL_LOAD``), so
-    that no earlier reference moves. ``docs``, ``load_fits``: as :func:`model_description`."""
+def port_parameter_vrs(docs, load_fits=None):
+    """Value references of the parameters a multi-port FMU (every kind) adds after the
+    native FMUs' model-exchange states and derivatives, so that no earlier reference moves:
+    ``{"static_load[j]": vr, ..., "load_filter_frequency": vr}`` (``RT_VR_WHEEL_LOAD``,
+    ``RT_VR_PORT_FILTER``). ``docs``, ``load_fits``: as :func:`model_description`."""
     sets = pad_sets(docs, load_fits)
     N = n_ports([d for st in sets for d in st["fits"]])
     start = port_variables(N)[1] + 1 + 2 * state_counts(sets)[0]
-    return list(range(start, start + N))
+    return {**{f"static_load[{j + 1}]": start + j for j in range(N)},
+            "load_filter_frequency": start + N}
 
 
 def model_description(version, docs, guid, source_files, load_fits=None):
@@ -254,10 +256,16 @@ def model_description(version, docs, guid, source_files, load_fits=None):
              f"derivative of modal state {i + 1}") for i in range(nx)]
     rows += states[:nx0] + ders[:nx0] + states[nx0:] + ders[nx0:]
     if N > 1:  # per-wheel loads after the states (RT_VR_WHEEL_LOAD): earlier references kept
-        rows += [(vr, f"static_load[{j + 1}]", "Real", "parameter", "fixed", None, 0.0,
-                  {"unit": "N", "min": "0.0", "max": repr(hi)},
-                  f"wheel {j + 1}: {WHEEL_LOAD_TEXT}")
-                 for j, vr in enumerate(wheel_load_vrs(docs, load_fits))]
+        added = port_parameter_vrs(docs, load_fits)
+        rows += [(added[f"static_load[{j + 1}]"], f"static_load[{j + 1}]", "Real", "parameter",
+                  "fixed", None, 0.0, {"unit": "N", "min": "0.0", "max": repr(hi)},
+                  f"wheel {j + 1}: {WHEEL_LOAD_TEXT}") for j in range(N)]
+        rows.append((added["load_filter_frequency"], "load_filter_frequency", "Real",
+                     "parameter", "fixed", None, 0.0,
+                     {"unit": "Hz", "min": "0.0", "max": repr(FILTER_MAX)},
+                     "corner frequency of the load filter [Hz]: the multi-port native FMUs "
+                     "serve 0 only (the model at the static loads); the PythonFMU's > 0 has "
+                     "each wheel follow its own filtered force"))
     index = {r[0]: k + 1 for k, r in enumerate(rows)}
     if version == "3.0":
         rows.insert(0, (vr_time, "time", "Float64", "independent", "continuous", None, None, {},

@@ -455,3 +455,21 @@ def test_each_wheel_follows_its_own_load_with_the_load_filter(unzipped, params):
           f"instants; without the filter {frozen:.2e} off at the end")
     assert worst <= 1e-3  # measured 3.0e-4
     assert frozen > 10 * worst  # the fixed-load model does not follow (5.9e-3)
+
+
+def test_load_following_keeps_the_mean_load_dynamics(unzipped):
+    """With the filter on (2 Hz) at held per-wheel loads of 80 and 100 kN, a 110 Hz force at
+    port 1 gives the point and transfer response of the fixed-load model at those loads
+    (the filter passes (2/110)² of it): within 1e-3 of the larger response."""
+    from fmu_driver import Instance
+    from test_multiport_fmu import _harmonic
+    H = {}
+    for f_filter in (2.0, 0.0):
+        s = Instance(unzipped, "python", {"static_load[1]": UNEQUAL[0],
+                                          "static_load[2]": UNEQUAL[1],
+                                          "load_filter_frequency": f_filter})
+        H[f_filter] = _harmonic(s.fmu, s.vr, 110.0, 0, loads=UNEQUAL)
+        s.close()
+    err = float(np.max(np.abs(H[2.0] - H[0.0])) / np.max(np.abs(H[0.0])))
+    print(f"110 Hz with and without the load filter: {err:.1e}")
+    assert err <= 1e-3

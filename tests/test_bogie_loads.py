@@ -473,3 +473,20 @@ def test_load_following_keeps_the_mean_load_dynamics(unzipped):
     err = float(np.max(np.abs(H[2.0] - H[0.0])) / np.max(np.abs(H[0.0])))
     print(f"110 Hz with and without the load filter: {err:.1e}")
     assert err <= 1e-3
+
+
+@pytest.mark.parametrize("kind", ["native", "native3"])
+def test_native_multi_port_fmus_refuse_the_load_filter_naming_it(unzipped, kind, capfd):
+    """The native multi-port FMUs publish ``load_filter_frequency`` at the PythonFMU's value
+    reference and serve 0 only: 2 Hz fails exit-initialisation, the log saying so."""
+    from fmu_driver import Instance
+    assert unzipped[kind][0].modelVariables and \
+        {v.name: v.valueReference for v in unzipped[kind][0].modelVariables}[
+            "load_filter_frequency"] == {v.name: v.valueReference for v in
+                                         unzipped["python"][0].modelVariables}[
+            "load_filter_frequency"]
+    Instance(unzipped, kind, {"load_filter_frequency": 0.0}).close()
+    with pytest.raises(Exception):
+        Instance(unzipped, kind, {"load_filter_frequency": 2.0}, logging=True)
+    log = "".join(capfd.readouterr())
+    assert "load_filter_frequency = 2 Hz: the multi-port native FMUs serve only 0" in log, log

@@ -20,7 +20,9 @@ critically damped filter ``F̄`` of the force at that corner, every grid model d
 the weights to the end model (warning logged once). Multi-port FMUs (N >= 2 wheels) built
 with the bogie's load grid (``railtrack_load_fits/bogie.json``) serve any common static
 load of its range the same way (every wheel at ``static_load``; per-wheel
-``static_deflection[j]`` from the grid's per-wheel curves); without it, the parameter set's
+``static_deflection[j]`` from the grid's per-wheel curves), and per-wheel loads
+``static_load[j]`` within ±25 % of their mean (:meth:`_LoadGrid.track_at`: the dynamics of
+the common load at the mean, per-wheel static deflections); without it, the parameter set's
 load only.
 
 Over a step the force is the Taylor cubic about the step start
@@ -112,6 +114,7 @@ VR_FORCE = 0
 VR_OUTPUTS = [1, 2]  # rail_displacement, rail_velocity
 VR_CUBIC = [0, 10, 11, 12]  # contact_force and its three derivatives at the step start
 BOGIE_FIT = "bogie.json"  # a multi-port FMU carries this one fit (its pad only)
+WHEEL_LOAD_VRS = "wheel_loads.json"  # and the value references of its static_load[j]
 # port variables (name stem, causality, description); port j of N >= 2 is "stem[j]"
 PORT_FLOWS = ("contact_force", "rail_displacement", "rail_velocity", "contact_force_rate",
               "contact_force_rate2", "contact_force_rate3")
@@ -121,6 +124,9 @@ PORT_EXTRA = (
     ("static_deflection", "static rail deflection at the wheel under every wheel's "
      "static_load [m]"),
 )
+SPREAD_MAX = 0.25  # per-wheel static loads: each within ±25 % of their mean
+WHEEL_LOAD = ("static_load", "static load of this wheel [N], set before initialisation; 0 "
+              "(start): the common static_load; the wheels' loads within ±25 % of their mean")
 
 
 def port_variables(n_ports):
@@ -132,7 +138,10 @@ def port_variables(n_ports):
     (same value references 0, 1, 2, 10, 11, 12), then ``wheel_position[j]`` and
     ``static_deflection[j]`` for j = 1..N (13 .. 12 + 2N), then for j = 2..N the six
     flow variables ``contact_force[j]``, ``rail_displacement[j]``, ``rail_velocity[j]``,
-    ``contact_force_rate[j]``, ``_rate2[j]``, ``_rate3[j]`` (6 each, in that order).
+    ``contact_force_rate[j]``, ``_rate2[j]``, ``_rate3[j]`` (6 each, in that order), then
+    the parameters ``static_load[j]`` for j = 1..N (per-wheel loads) and
+    ``load_filter_frequency``, added last; a build gives them the native FMUs' value
+    references, after their states, in ``railtrack_fits/wheel_loads.json``.
     """
     if n_ports == 1:
         return list(VARIABLES) + [LOAD_FILTER]
@@ -144,7 +153,9 @@ def port_variables(n_ports):
                                                VARIABLES[10], VARIABLES[11], VARIABLES[12]))}
     for j in range(2, n_ports + 1):
         rows += [(k, f"{n}[{j}]", c, v, f"wheel {j}: {d}") for n, (k, _, c, v, d) in first.items()]
-    return rows
+    rows += [(Real, f"{WHEEL_LOAD[0]}[{j}]", _PAR, _FIXED, f"wheel {j}: {WHEEL_LOAD[1]}")
+             for j in range(1, n_ports + 1)]
+    return rows + [(*LOAD_FILTER[:4], LOAD_FILTER[4] + " force (each wheel its own)")]
 
 
 def port_value_references(n_ports):
@@ -292,6 +303,7 @@ class _LoadGrid:
             raise ValueError("the load grid is not increasing or not finite")
         self._docs = grid
         self._models = [None] * len(grid)
+        self._dcs = [None] * len(grid)  # static matrices of the grid models
         self._blends = {}
         self._scheduled = {}
 
@@ -348,6 +360,48 @@ class _LoadGrid:
         return ((6 * t ** 2 - 6 * t) * (w[j] - w[j + 1]) / h
                 + (3 * t ** 2 - 4 * t + 1) * m[j] + (3 * t ** 2 - 2 * t) * m[j + 1])
 
+    def static_matrix(self, F):
+        """Static compliance matrix ``α(ω → 0)`` (m/N, N × N) of the blend at the common
+        load ``F`` (N): the weighted grid models' ``-C A⁻¹ B``."""
+        j, lam = self.weights(F)
+        for i in (j, j + 1):
+            if self._dcs[i] is None:
+                m = self.model(i)
+                self._dcs[i] = -m.C @ np.linalg.solve(m.A, m.B)
+        return (1 - lam) * self._dcs[j] + lam * self._dcs[j + 1]
+
+    def wheel_deflections(self, loads):
+        """Static deflections (m, per wheel) under the per-wheel loads ``loads`` (N): wheel
+        ``p``'s deflection with every wheel at its own load ``F_p`` (the static curve), plus
+        the other wheels' load differences ``F_q − F_p`` through the transfer compliances,
+        averaged between ``F_p`` and the mean load (trapezoid along the path from the common
+        load ``F_p``: each wheel's own load sets the zones under it)."""
+        L = np.asarray(loads, dtype=float)
+        S_mean = self.static_matrix(float(L.mean()))
+        return np.array([self.static_deflection(float(L[p]), p)
+                         + 0.5 * (self.static_matrix(float(L[p]))[p] + S_mean[p]).dot(L - L[p])
+                         for p in range(self.n_ports)])
+
+    def track_at(self, loads):
+        """The model under per-wheel static loads ``loads`` (N): the dynamics of the common
+        load at their mean (:meth:`track`: passive and stable as every common-load blend),
+        the static deflections of :meth:`wheel_deflections`, each port linearised about its
+        own load. Equal loads: :meth:`track` itself."""
+        key = tuple(float(x) for x in loads)
+        if len(set(key)) == 1:
+            return self.track(key[0])
+        if key in self._blends:
+            return self._blends[key]
+        base = self.track(float(np.mean(key)))
+        track = base.__class__.__new__(base.__class__)
+        track.__dict__.update(base.__dict__)
+        track.w0 = self.wheel_deflections(key)
+        track.w00, track.static_load = float(track.w0[0]), np.array(key)
+        if len(self._blends) >= BLEND_CACHE:
+            self._blends.clear()
+        self._blends[key] = track
+        return track
+
     def track(self, F):
         """The model at the static load ``F`` (N, inside the range): the blend of its
         grid neighbours, one grid model at a grid load."""
@@ -376,64 +430,88 @@ class _LoadGrid:
 class _Scheduled:
     """The load-scheduled track of one pad (MODEL.md 8): filter ``F̄'' = ω_c² (F − F̄) −
     2 ω_c F̄'`` and every grid model driven by ``F − F̄``; output
-    ``w0(F̄) + (1 − λ) y_j + λ y_{j+1}`` with the weights at ``F̄``."""
+    ``w0(F̄) + (1 − λ) y_j + λ y_{j+1}`` with the weights at ``F̄``.
+
+    N >= 2 ports (a bogie's grid): one filter per port, each wheel following its own force;
+    every grid model driven by the ports' ``F_p − F̄_p``; the weights at the mean of the
+    ``F̄_p`` and the per-wheel static deflections at the ``F̄_p``
+    (:meth:`_LoadGrid.wheel_deflections`), as at fixed per-wheel loads. The filter state is
+    ``(F̄_1, F̄_1', F̄_2, F̄_2', ...)``, the force polynomial ``(F_1..F_N, Ḟ_1..Ḟ_N, ...)``."""
 
     def __init__(self, grid, f_filter):
         self.grid = grid
+        N = self.N = grid.n_ports
         wc = 2 * math.pi * f_filter
-        self.Af = np.array([[0.0, 1.0], [-wc ** 2, -2 * wc]])
-        self.Bf = np.array([0.0, wc ** 2])
+        self.Af = np.kron(np.eye(N), [[0.0, 1.0], [-wc ** 2, -2 * wc]])
+        self.Bf = np.kron(np.eye(N), [[0.0], [wc ** 2]])  # (2N, N): the force at each port
         models = [grid.model(i) for i in range(len(grid.loads))]
         g, n = len(models), max(m.order for m in models)
         self.n = n
-        self.A, self.B, self.C = np.zeros((g, n, n)), np.zeros((g, n)), np.zeros((g, n))
+        self.A, self.B, self.C = np.zeros((g, n, n)), np.zeros((g, n, N)), np.zeros((g, N, n))
         for i, m in enumerate(models):
             k = m.order
-            self.A[i, :k, :k], self.B[i, :k], self.C[i, :k] = m.A, m.B[:, 0], m.C[0]
+            self.A[i, :k, :k], self.B[i, :k], self.C[i, :, :k] = m.A, m.B, m.C
         self.orders = [m.order for m in models]
         self._cache = {}
 
     def hold(self, h):
-        """Exact maps of the cubic hold of the total force ``(F, Ḟ, F̈, F⃛)``:
-        ``(Φ_ff (2,2), Γ_f (2,4), Φ_xf (g,n,2), Φ_xx (g,n,n), Γ_x (g,n,4))`` from the
-        matrix exponential of (filter, grid model i, input polynomial)."""
+        """Exact maps of the cubic hold of the total forces ``(F, Ḟ, F̈, F⃛)`` (4N):
+        ``(Φ_ff (2N,2N), Γ_f (2N,4N), Φ_xf (g,n,2N), Φ_xx (g,n,n), Γ_x (g,n,4N))`` from the
+        matrix exponential of (filters, grid model i, input polynomial)."""
         pair = self._cache.get(h)
         if pair is not None:
             return pair
         from scipy.linalg import expm
         g, n = self.A.shape[:2]
-        Pxf, Pxx, Gx = np.zeros((g, n, 2)), np.zeros((g, n, n)), np.zeros((g, n, 4))
+        N = self.N
+        f = 2 * N  # filter states, then the model's, then the polynomial's
+        Pxf, Pxx, Gx = np.zeros((g, n, f)), np.zeros((g, n, n)), np.zeros((g, n, 4 * N))
         Pff = Gf = None
         for i, k in enumerate(self.orders):
-            M = np.zeros((6 + k, 6 + k))
-            M[:2, :2], M[:2, 2 + k] = self.Af, self.Bf
-            M[2:2 + k, 0] = -self.B[i, :k]  # input of the grid model: F − F̄
-            M[2:2 + k, 2:2 + k] = self.A[i, :k, :k]
-            M[2:2 + k, 2 + k] = self.B[i, :k]
-            M[2 + k:5 + k, 3 + k:6 + k] = np.eye(3)  # (F, Ḟ, F̈, F⃛)' = (Ḟ, F̈, F⃛, 0)
+            M = np.zeros((f + k + 4 * N, f + k + 4 * N))
+            M[:f, :f], M[:f, f + k:f + k + N] = self.Af, self.Bf
+            M[f:f + k, 0:f:2] = -self.B[i, :k]  # input of the grid model: F − F̄
+            M[f:f + k, f:f + k] = self.A[i, :k, :k]
+            M[f:f + k, f + k:f + k + N] = self.B[i, :k]
+            # (F, Ḟ, F̈, F⃛)' = (Ḟ, F̈, F⃛, 0), per port
+            M[f + k:f + k + 3 * N, f + k + N:] = np.eye(3 * N)
             E = expm(M * h)
-            Pff, Gf = E[:2, :2], E[:2, 2 + k:]
-            Pxf[i, :k], Pxx[i, :k, :k], Gx[i, :k] = E[2:2 + k, :2], E[2:2 + k, 2:2 + k], \
-                E[2:2 + k, 2 + k:]
+            Pff, Gf = E[:f, :f], E[:f, f + k:]
+            Pxf[i, :k], Pxx[i, :k, :k], Gx[i, :k] = E[f:f + k, :f], E[f:f + k, f:f + k], \
+                E[f:f + k, f + k:]
         if len(self._cache) >= CACHE_SIZE:
             self._cache.clear()
         pair = self._cache[h] = (Pff, Gf, Pxf, Pxx, Gx)
         return pair
 
     def outputs(self, xf, X, force_end):
-        """``(w, w')`` at the filter state ``xf`` and model states ``X`` (g, n) under the
-        force ``force_end`` (N); ``w'`` leaves out the moving weights' term ``λ' y``."""
+        """``[w_1..w_N, w'_1..w'_N]`` at the filter state ``xf`` and model states ``X``
+        (g, n) under the forces ``force_end`` (N; one port: a number); ``w'`` leaves out
+        the moving weights' term ``λ' y`` (and, N >= 2, uses the static matrix at the mean
+        for the static curve's rate)."""
         grid = self.grid
+        if self.N > 1:
+            Fb, dFb = xf[0::2], xf[1::2]
+            mean = float(np.mean(Fb))
+            j, lam = grid.weights(mean)
+            w = grid.wheel_deflections(Fb)
+            vel = grid.static_matrix(mean).dot(dFb)
+            u = np.asarray(force_end, dtype=float) - Fb
+            for k, wt in ((0, 1 - lam), (1, lam)):
+                c, x = self.C[j + k], X[j + k]
+                w = w + wt * c.dot(x)
+                vel = vel + wt * c.dot(self.A[j + k].dot(x) + self.B[j + k].dot(u))
+            return w.tolist() + vel.tolist()
         j, lam = grid.weights(xf[0])
-        c = self.C[j:j + 2]
+        c = self.C[j:j + 2, 0]
         x = X[j:j + 2]
         wts = (1 - lam, lam)
         dyn = wts[0] * float(c[0] @ x[0]) + wts[1] * float(c[1] @ x[1])
         u = force_end - xf[0]
         vel = grid.static_compliance(xf[0]) * xf[1]
         for k in range(2):
-            vel += wts[k] * float(c[k] @ (self.A[j + k] @ x[k] + self.B[j + k] * u))
-        return grid.static_deflection(xf[0]) + dyn, vel
+            vel += wts[k] * float(c[k] @ (self.A[j + k] @ x[k] + self.B[j + k, :, 0] * u))
+        return [grid.static_deflection(xf[0]) + dyn, vel]
 
 
 _SHARED = {}  # (resource name, digest of its bytes) -> its parsed model, for every instance
@@ -546,6 +624,7 @@ class RailTrack(Fmi2Slave):
             next(iter(self._tracks))
         self.static_load = medium.static_load
         self.load_filter_frequency = 0.0
+        self._loads = [0.0] * N  # static_load[j] (N >= 2): 0 = the common static_load
         # port values as flat lists: inputs (the ports' total forces, then their rates 1..3,
         # the host's per-step vector) and outputs (displacements, then velocities)
         self._uin = [medium.static_load] * N + [0.0] * (3 * N)
@@ -561,7 +640,7 @@ class RailTrack(Fmi2Slave):
         self._active = None
         self._sched = None  # the _Scheduled track of a load-scheduled run
         self._xf = None  # its filter state (F̄, F̄')
-        self._selected = None  # (pad, static_load, filter) that _select last accepted
+        self._selected = None  # the _key() that _select last accepted
         self._cache = {}
         self._vrs = port_value_references(N)
         # the host's per-step vectors: the forces of all ports, then their rates 1..3
@@ -572,6 +651,11 @@ class RailTrack(Fmi2Slave):
 
         rows = {"contact_force": 0, "contact_force_rate": 1, "contact_force_rate2": 2,
                 "contact_force_rate3": 3}
+        try:  # a multi-port build names the value references of its added parameters
+            placed = {str(k): int(v) for k, v in json.loads(
+                (folder / FIT_FOLDER / WHEEL_LOAD_VRS).read_text())["value_references"].items()}
+        except (OSError, ValueError, KeyError, TypeError, AttributeError):
+            placed = {}  # their places in port_variables
         for kind, name, causality, variability, description in port_variables(N):
             initial = (Fmi2Initial.calculated if causality in (
                 Fmi2Causality.output, Fmi2Causality.calculatedParameter) else None)
@@ -590,6 +674,18 @@ class RailTrack(Fmi2Slave):
                 getter = (lambda j=j: float(self._pos[j]))
             elif stem == "static_deflection" and idx:
                 getter = (lambda j=j: float(self._w0[j]))
+            elif stem == "static_load" and idx:
+                getter = (lambda j=j: float(self._loads[j]))
+                setter = (lambda v, j=j: self._loads.__setitem__(j, v))
+            elif stem == "load_filter_frequency" and N > 1:
+                getter = (lambda: float(self.load_filter_frequency))
+                setter = (lambda v: setattr(self, "load_filter_frequency", v))
+            if name in placed and N > 1:  # the native FMUs' value reference (after states)
+                var = kind(name, causality=causality, variability=variability,
+                           description=description, getter=getter, setter=setter)
+                var.value_reference = placed[name]
+                self.vars[placed[name]] = var
+                continue
             self.register_variable(kind(name, causality=causality, variability=variability,
                                         initial=initial, description=description,
                                         getter=getter, setter=setter))
@@ -601,10 +697,35 @@ class RailTrack(Fmi2Slave):
 
     # --- set-up ----------------------------------------------------------------------------
 
+    def _key(self):
+        return (self.pad, self.static_load, self.load_filter_frequency, tuple(self._loads))
+
+    def wheel_loads(self):
+        """The static load of every wheel (N): ``static_load[j]``, or ``static_load`` where
+        it is 0."""
+        return [x if x != 0.0 else self.static_load for x in self._loads]
+
+    def _check_wheel_loads(self, grid):
+        """Why the per-wheel loads are not served, or None."""
+        L = self.wheel_loads()
+        for j, x in enumerate(L):
+            if not (math.isfinite(x) and grid.load_min <= x <= grid.load_max):
+                return (f"static_load[{j + 1}] = {x:.17g} N is outside the range this "
+                        f"multi-port FMU serves: allowed {grid.load_min:.6g} to "
+                        f"{grid.load_max:.6g} N (0: the common static_load)")
+        mean = sum(L) / len(L)
+        worst = max(range(len(L)), key=lambda j: abs(L[j] - mean))
+        if abs(L[worst] - mean) > SPREAD_MAX * mean * (1 + 1e-12):
+            return (f"static_load[{worst + 1}] = {L[worst]:.17g} N differs from the wheels' mean "
+                    f"load {mean:.6g} N by {100 * abs(L[worst] / mean - 1):.4g} %: the "
+                    f"per-wheel loads must lie within ±{100 * SPREAD_MAX:g} % of their mean "
+                    f"(allowed {(1 - SPREAD_MAX) * mean:.6g} to {(1 + SPREAD_MAX) * mean:.6g} N)")
+        return None
+
     def _select(self):
         """Activate the model of the chosen pad, static load and load filter; returns an
         error message or None."""
-        key = (self.pad, self.static_load, self.load_filter_frequency)
+        key = self._key()
         if key == self._selected:
             return None
         if self.pad not in self._tracks:
@@ -614,27 +735,44 @@ class RailTrack(Fmi2Slave):
         if not math.isfinite(F):
             return f"static_load must be finite, got {F!r}"
         sched = None
+        if not (math.isfinite(f_filter) and 0.0 <= f_filter <= FILTER_MAX):
+            return (f"load_filter_frequency = {f_filter!r} Hz is outside the allowed "
+                    f"range 0 to {FILTER_MAX:g} Hz")
         if self.n_ports > 1 and self.pad in self._grids:  # any common load of the grid
             grid = self._grids[self.pad]
             if not grid.load_min <= F <= grid.load_max:
                 return (f"static_load = {F!r} N is outside the range this multi-port FMU "
                         f"serves: allowed {grid.load_min:.6g} to {grid.load_max:.6g} N "
                         f"(every wheel at it)")
-            track = grid.track(F)
+            error = self._check_wheel_loads(grid)
+            if error:
+                return error
+            track = grid.track_at(self.wheel_loads())
+            limit = max(grid.static_deflection(grid.load_max, p) for p in range(self.n_ports))
+            j = int(np.argmax(track.w0))
+            if track.w0[j] > limit * (1 + 1e-12):  # the served range ends at this deflection
+                return (f"static_load[{j + 1}] = {self.wheel_loads()[j]:.17g} N gives a static "
+                        f"rail deflection of {track.w0[j] * 1e3:.6g} mm at wheel {j + 1}, "
+                        f"beyond the largest this FMU serves ({limit * 1e3:.6g} mm, where "
+                        f"the range ends: the pad's applicability limit)")
+            if f_filter > 0:  # each wheel follows its own load
+                sched = grid.scheduled(f_filter)
         elif self.n_ports > 1:
             track = self._tracks[self.pad]
-            if not math.isclose(F, track.static_load, rel_tol=1e-9):
-                return (f"static_load = {F!r} N, but this multi-port FMU serves "
-                        f"{track.static_load!r} N only (allowed range {track.static_load:.6g} "
-                        f"to {track.static_load:.6g} N)")
+            if f_filter > 0:
+                return (f"load_filter_frequency = {f_filter!r} Hz: this multi-port FMU was "
+                        "built without a load grid (its fixed load only); allowed: 0")
+            for j, x in enumerate(self.wheel_loads()):
+                if not math.isclose(x, track.static_load, rel_tol=1e-9):
+                    name = "static_load" if self._loads[j] == 0.0 else f"static_load[{j + 1}]"
+                    return (f"{name} = {x!r} N, but this multi-port FMU serves "
+                            f"{track.static_load!r} N only (allowed range "
+                            f"{track.static_load:.6g} to {track.static_load:.6g} N)")
         else:
             grid = self._grids[self.pad]
             if not grid.load_min <= F <= grid.load_max:
                 return (f"static_load = {F!r} N is outside the range served with pad "
                         f"{self.pad!r}: allowed {grid.load_min:.6g} to {grid.load_max:.6g} N")
-            if not (math.isfinite(f_filter) and 0.0 <= f_filter <= FILTER_MAX):
-                return (f"load_filter_frequency = {f_filter!r} Hz is outside the allowed "
-                        f"range 0 to {FILTER_MAX:g} Hz")
             track = grid.track(F)
             if f_filter > 0:
                 sched = grid.scheduled(f_filter)
@@ -643,9 +781,10 @@ class RailTrack(Fmi2Slave):
         if sched is None:  # one port: the state, then the step's four input slots (do_step)
             self._x = np.zeros(track.order + (4 if self.n_ports == 1 else 0))
             self._xf = None
-        else:  # at rest in equilibrium under static_load
+        else:  # at rest in equilibrium under static_load (each wheel's)
             self._x = np.zeros((len(grid.loads), sched.n))
-            self._xf = np.array([F, 0.0])
+            self._xf = (np.array([F, 0.0]) if self.n_ports == 1 else
+                        np.array([[x, 0.0] for x in self.wheel_loads()]).reshape(-1))
         N = self.n_ports
         self._w0[:] = track.w0
         self.static_deflection = float(track.w0[0])
@@ -674,17 +813,27 @@ class RailTrack(Fmi2Slave):
         if not error:
             N = self.n_ports
             if not self._force_set:  # at rest in equilibrium under static_load
-                self._uin[:N] = [float(self.static_load)] * N
+                self._uin[:N] = ([float(self.static_load)] if N == 1 else
+                                 [float(x) for x in self.wheel_loads()])
             bad = [j for j in range(N) if not math.isfinite(self._uin[j])]
             if bad:
                 error = (f"{self._port_name('contact_force', bad[0])} must be finite, got "
                          f"{self._uin[bad[0]]!r}")
             elif self._sched is not None:  # the outputs at rest under the force the host set
-                self._out = list(self._sched.outputs(self._xf, self._x, self._uin[0]))
+                self._out = self._sched.outputs(self._xf, self._x,
+                                                self._uin[0] if N == 1 else self._uin[:N])
             else:  # w0 and the force's direct feed-through to the velocity, as in each step
                 track = self._active
                 dF = np.asarray(self._uin[:N], dtype=float) - track.static_load
                 self._out = track.w0.tolist() + track.CB.dot(dF).tolist()
+        if not error and len(set(self.wheel_loads())) > 1 and self.n_ports > 1:
+            self._log_error(  # what the dynamics are (docs/loads-and-wheels.md)
+                "per-wheel loads: the dynamic model is the common-load one at their mean "
+                f"{float(np.mean(self.wheel_loads())):.6g} N (its error against the receptance "
+                "matrix under the unequal loads grows with their spread, most near the zone "
+                "transitions: see the documentation); the static deflections are per wheel",
+                Fmi2Status.warning,
+                _WARNING_CATEGORY)
         if error:
             self.log(error, Fmi2Status.error, _ERROR_CATEGORY)
             # PythonFMU reports a raised exception as fmi2Fatal: the only non-OK status here
@@ -721,7 +870,7 @@ class RailTrack(Fmi2Slave):
                     "failed or was not called)")
         if self._load_error:
             return self._load_error
-        if self._selected != (self.pad, self.static_load, self.load_filter_frequency):
+        if self._selected != self._key():
             error = self._select()
             if error:
                 return error
@@ -808,21 +957,30 @@ class RailTrack(Fmi2Slave):
             X += Pxf @ xf
             X += Gx @ u
             xf = Pff @ xf + Gf @ u
-            F_end = u[0] + h * (u[1] + h * (u[2] / 2 + h * u[3] / 6))
-            out = list(sched.outputs(xf, X, F_end)) if np.isfinite(xf).all() else [math.nan]
+            N = sched.N
+            if N == 1:
+                F_end = u[0] + h * (u[1] + h * (u[2] / 2 + h * u[3] / 6))
+            else:
+                U = np.reshape(u, (4, N))
+                F_end = U[0] + h * (U[1] + h * (U[2] / 2 + h * U[3] / 6))
+            out = sched.outputs(xf, X, F_end) if np.isfinite(xf).all() else [math.nan]
         if not math.isfinite(sum(out)):  # the matrix exponential overflowed: a step that long
-            if any(u[1:]):  # state kept
+            if any(u[N:]):  # state kept
                 return self._refuse(f"over a step of {h!r} s the force's Taylor cubic "
                                     "(contact_force_rate, _rate2, _rate3) gives a non-finite "
                                     "state; take shorter steps or hold the force")
             # a held force: the filter has reached it and the grid models are at rest
-            xf, X = np.array([u[0], 0.0]), np.zeros_like(self._x)
-            out = list(sched.outputs(xf, X, u[0]))
+            xf = np.array([[x, 0.0] for x in u[:N]]).reshape(-1)
+            X = np.zeros_like(self._x)
+            out = sched.outputs(xf, X, u[0] if N == 1 else u[:N])
         self._x, self._xf = X, xf
         grid = sched.grid
-        if not grid.load_min <= xf[0] <= grid.load_max and "range" not in self._warned:
+        Fb = xf[0::2]
+        if (not (grid.load_min <= Fb.min() and Fb.max() <= grid.load_max)
+                and "range" not in self._warned):
             self._warned.add("range")
-            self._log_error(f"the filtered load {xf[0]:.6g} N at t = {current_time + h:.6g} s "
+            bad = Fb[np.argmax(np.abs(Fb - np.clip(Fb, grid.load_min, grid.load_max)))]
+            self._log_error(f"the filtered load {bad:.6g} N at t = {current_time + h:.6g} s "
                             f"left the served range {grid.load_min:.6g} to "
                             f"{grid.load_max:.6g} N: the model is held at the range end "
                             "(warned once)", Fmi2Status.warning, _WARNING_CATEGORY)
@@ -917,17 +1075,19 @@ class RailTrack(Fmi2Slave):
     # the state is a tuple of the values themselves, not copies: the state vector, the
     # outputs and the filter state are replaced by every step, never changed in place (the
     # one-port step writes only the input slots after the state); the inputs are copied
-    _STATE_KEYS = ("pad", "static_load", "filter", "time", "u", "x", "out", "xf", "phase")
+    _STATE_KEYS = ("pad", "static_load", "filter", "time", "u", "x", "out", "xf", "phase",
+                   "loads")
 
     def _get_fmu_state(self):
         return (self.pad, self.static_load, self.load_filter_frequency, self._time,
                 list(self._uin), self._x, self._out, self._xf,
-                (self._initialised, self._terminated))
+                (self._initialised, self._terminated), list(self._loads))
 
     def _set_fmu_state(self, state):
         self.pad, self.static_load, self.load_filter_frequency = state[:3]
+        self._loads = list(state[9])
         self._select()
-        self._time, uin, self._x, self._out, self._xf, phase = state[3:]
+        self._time, uin, self._x, self._out, self._xf, phase = state[3:9]
         self._uin = list(uin)
         self._initialised, self._terminated = phase
         self._ready = False

@@ -29,7 +29,8 @@ from ..extras import need
 from ..statespace.fits import bogie_layout, load_bogie_fit, load_fit
 from ..statespace.bogieloadfits import bogie_load_fits_path, read_bogie_load_fits
 from ..statespace.loadfits import read_load_fits
-from .native import default_experiment_xml, documentation, served_range
+from .native import (default_experiment_xml, documentation, port_parameter_vrs,
+                     served_range)
 from .pyexport import build_export_library, export_choice
 from ..resources import FMU_BUILD_DIR, FMU_SRC, scratch_dir
 from ..track.parameters import PAD_NAMES, load_parameters
@@ -46,6 +47,7 @@ process: PythonFMU re-executes the entry script on every instantiation and keeps
 defined)."""
 DEFAULT_OUT = FMU_BUILD_DIR
 FMU_NAME = "RailTrack.fmu"
+WHEEL_LOADS = "wheel_loads.json"  # the slave's WHEEL_LOAD_VRS resource
 FMU_KINDS = ("python", "native", "native3")
 UNITS = {"contact_force": "N", "rail_displacement": "m", "rail_velocity": "m/s",
          "static_load": "N", "static_deflection": "m", "fit_band_low": "Hz",
@@ -78,8 +80,11 @@ def _fix_model_description(xml_bytes, load_range=None):
         if real is not None and stem in UNITS:
             real.set("unit", UNITS[stem])
         if real is not None and stem in limits:
-            real.set("min", repr(float(limits[stem][0])))
-            real.set("max", repr(float(limits[stem][1])))
+            lo, hi = limits[stem]
+            if stem == "static_load" and "[" in sv.get("name"):  # static_load[j]: 0 = common
+                lo = 0.0
+            real.set("min", repr(float(lo)))
+            real.set("max", repr(float(hi)))
         if sv.get("initial") == "calculated" or (sv.get("causality") == "output"
                                                   and sv.get("initial") is None):
             initial.append(i)
@@ -171,6 +176,9 @@ def build_fmu(out=DEFAULT_OUT, params_path=None, positions=None, export=None):
         source = ENTRY_SOURCE
         if len(docs) == 1:
             (fits / "bogie.json").write_text(json.dumps(docs[0]))
+            # static_load[j], load_filter_frequency at the native FMUs' value references
+            (fits / WHEEL_LOADS).write_text(json.dumps(
+                {"value_references": port_parameter_vrs(docs, full_load_docs)}))
             if load_docs:  # the bogie's load grid beside its fit
                 grids = tmp / "railtrack_load_fits"
                 grids.mkdir()

@@ -80,6 +80,9 @@ VARIABLES = (
 FILTER_ROW = (13, "load_filter_frequency", "Real", "parameter", "fixed", "Hz",
               "corner frequency of the load filter [Hz]: 0 the fixed-load model at static_load; "
               "> 0 load-scheduled co-simulation (model exchange: 0 only)")
+WHEEL_LOAD_TEXT = ("static load of this wheel [N], set before initialisation; 0 (start): the "
+                   "common static_load; the wheels' loads within +-25 % of their mean (the "
+                   "dynamics of the common load at the mean, per-wheel static deflections)")
 VR_TIME = 14  # one wheel; several: after the port variables (port_variables)
 VR_STATE0 = 15
 PORT_FLOWS = ((0, "contact_force"), (1, "rail_displacement"), (2, "rail_velocity"),
@@ -183,6 +186,18 @@ def description_head(version, ident, guid, desc, source_files,
     return head + _units_xml(version) + _log_categories() + ["  " + default_experiment_xml()]
 
 
+def port_parameter_vrs(docs, load_fits=None):
+    """Value references of the parameters a multi-port FMU (every kind) adds after the
+    native FMUs' model-exchange states and derivatives, so that no earlier reference moves:
+    ``{"static_load[j]": vr, ..., "load_filter_frequency": vr}`` (``RT_VR_WHEEL_LOAD``,
+    ``RT_VR_PORT_FILTER``). ``docs``, ``load_fits``: as :func:`model_description`."""
+    sets = pad_sets(docs, load_fits)
+    N = n_ports([d for st in sets for d in st["fits"]])
+    start = port_variables(N)[1] + 1 + 2 * state_counts(sets)[0]
+    return {**{f"static_load[{j + 1}]": start + j for j in range(N)},
+            "load_filter_frequency": start + N}
+
+
 def model_description(version, docs, guid, source_files, load_fits=None):
     """``modelDescription.xml`` text of the native FMU, FMI ``version`` "2.0" or "3.0"
     (``load_fits``: as :func:`fit_header`)."""
@@ -240,6 +255,17 @@ def model_description(version, docs, guid, source_files, load_fits=None):
              "calculated", None, {"derivative": state_vrs[i]},
              f"derivative of modal state {i + 1}") for i in range(nx)]
     rows += states[:nx0] + ders[:nx0] + states[nx0:] + ders[nx0:]
+    if N > 1:  # per-wheel loads after the states (RT_VR_WHEEL_LOAD): earlier references kept
+        added = port_parameter_vrs(docs, load_fits)
+        rows += [(added[f"static_load[{j + 1}]"], f"static_load[{j + 1}]", "Real", "parameter",
+                  "fixed", None, 0.0, {"unit": "N", "min": "0.0", "max": repr(hi)},
+                  f"wheel {j + 1}: {WHEEL_LOAD_TEXT}") for j in range(N)]
+        rows.append((added["load_filter_frequency"], "load_filter_frequency", "Real",
+                     "parameter", "fixed", None, 0.0,
+                     {"unit": "Hz", "min": "0.0", "max": repr(FILTER_MAX)},
+                     "corner frequency of the load filter [Hz]: the multi-port native FMUs "
+                     "serve 0 only (the model at the static loads); the PythonFMU's > 0 has "
+                     "each wheel follow its own filtered force"))
     index = {r[0]: k + 1 for k, r in enumerate(rows)}
     if version == "3.0":
         rows.insert(0, (vr_time, "time", "Float64", "independent", "continuous", None, None, {},
@@ -331,6 +357,11 @@ def documentation(docs, load_fits=None, version="2.0", kind="native", export="py
                    for vr, n, _, c, _, u, t in port_variables(n_ports(docs))[0])
     pads = ", ".join(sorted({d["pad"] for d in docs}))
     loads = f"{lo:g}" if lo == hi else f"{lo:g} to {hi:g}"
+    wheels = ("<p>Per-wheel loads: static_load[j] (value references after the native "
+              "FMUs' model-exchange states), 0 = the common static_load, within +-25 % "
+              "of their mean: the dynamics of the common load at the mean, each port "
+              "linearised about its own load, static_deflection[j] per wheel.</p>"
+              if n_ports(docs) > 1 and lo < hi else "")
     if kind == "python":
         title = "RailTrack FMU (PythonFMU slave), FMI 2.0: co-simulation"
         via, rates = "", "all rates 0 is a zero-order hold."
@@ -371,7 +402,7 @@ def documentation(docs, load_fits=None, version="2.0", kind="native", export="py
             "load-scheduled model "
             "w = w0(Fm) + sum_i lam_i(Fm) y_i, y_i = alpha_i * (F - Fm), Fm the contact force "
             "through a critically damped 2nd-order filter at that corner frequency.</p>"
-            f"{host}"
+            f"{wheels}{host}"
             "<table border='1'><tr><th>vr</th><th>name</th><th>causality</th><th>unit</th>"
             f"<th>description</th></tr>{rows}</table></body></html>")
 

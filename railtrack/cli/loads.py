@@ -15,19 +15,25 @@ def add_load_follow_options(c):
                    help="corner frequency of the track FMU's load filter, Hz, 0 to 20 "
                    "(default 0: the track linearised about the static load throughout; > 0: "
                    "the load-following model, which tracks slow load changes)")
-    c.add_argument("--load-profile", metavar="FILE.csv",
-                   help="static wheel load along the run, CSV with header time,load (s, N; "
-                   "linear between rows, held after the last): the load a host's vehicle "
-                   "model passes, e.g. a curve; the run starts in equilibrium under its first "
-                   "load; adds the CSV column wheel_load")
+    c.add_argument("--load-profile", metavar="FILE.csv", help=PROFILE_HELP +
+                   "; adds the CSV column wheel_load")
+
+
+PROFILE_HELP = ("static wheel load along the run, CSV with header time,load (s, N; linear "
+                "between rows, held after the last): the load a host's vehicle model passes, "
+                "e.g. a curve; the run starts in equilibrium under its first load")
 
 
 def add_filter_option(c):
-    """``compare --load-filter-frequency HZ`` (the load is constant there)."""
+    """``compare --load-filter-frequency HZ --load-profile FILE.csv``."""
     c.add_argument("--load-filter-frequency", type=float, metavar="HZ",
                    help="corner frequency of the track FMU's load filter, Hz, 0 to 20 "
                    "(default 0: the fixed-load model; > 0: the load-following model, "
                    "compared with the frequency domain at --load)")
+    c.add_argument("--load-profile", metavar="FILE.csv", help=PROFILE_HELP + " (one wheel); "
+                   "the frequency domain is at its time-weighted mean over the analysed "
+                   "window, and the JSON adds static_curve: the rail level against "
+                   "equilibrium along the profile")
 
 
 def filter_of(args):

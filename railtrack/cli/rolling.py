@@ -40,6 +40,9 @@ def _setup(args):
                              f"set's load {p.load:g} N only (--support discrete)")
     require(not getattr(args, "in_process", False), "--in-process is not available with "
             "--support discrete (the rolling track is the bay FMU)")
+    require(not getattr(args, "load_profile", None) and not getattr(
+        args, "load_filter_frequency", None), "--load-profile and --load-filter-frequency "
+        "are for the continuous foundation (the bay FMU has no load-following model)")
     require(getattr(args, "bay_position", 0.0) in (None, 0.0), "--bay-position: a rolling "
             "wheel starts above a sleeper; its position is V t")
     speed = speed_of(args, p)

@@ -90,7 +90,9 @@ def _compare(args, out, fmu=None, plots=True):
     from ..timedomain.cosim import served_load
     from ..plots import plot_comparison, plot_time_series
     p = params_of(args)
-    load = served_load(p, args.pad, getattr(args, "load", None))  # before anything is made
+    profile, _, start = loads.load_follow(args)  # --load-profile, checked
+    # before anything is made (with a profile: its loads, in compare_random)
+    load = served_load(p, args.pad, getattr(args, "load", None)) if profile is None else start
     speed = speed_of(args, p)
     checked_seed(args)
     positive("--window", args.window, "s")
@@ -109,8 +111,9 @@ def _compare(args, out, fmu=None, plots=True):
                                  args.seed, args.fmu if fmu is None else fmu,
                                  progress=interrupt.progress, scheme=args.scheme,
                                  tolerance=args.tolerance or 0.01, log=log, speed_ms=speed,
-                                 psd=psd, load=load,
-                                 load_filter_frequency=loads.filter_of(args))
+                                 psd=psd, load=None if profile is not None else load,
+                                 load_filter_frequency=loads.filter_of(args),
+                                 profile=profile)
     finally:
         close()
     if cmp.meta.get("contact_lost"):
@@ -118,7 +121,9 @@ def _compare(args, out, fmu=None, plots=True):
                    "a closed contact, so the band differences compare different models")
     if not plots:
         return cmp, add_missing(cmp.to_dict(), provenance(args, p, load))
-    extra = f"wheel load {load / 1e3:.4g} kN; roughness {rdoc['name']}"
+    load = cmp.meta["load"]  # under a profile: its mean over the window
+    extra = (f"wheel load {load / 1e3:.4g} kN" + (" (the profile's mean)" if profile else "")
+             + f"; roughness {rdoc['name']}")
     files = [plot_comparison(cmp, out / f"compare_{args.pad}.png", extra),
              plot_time_series(cmp.run, out / f"time_series_{args.pad}.png", t_start=args.settle,
                               caption=f"{args.pad} pad; {speed * 3.6:.0f} km/h; {extra}; "
@@ -148,8 +153,15 @@ def cmd_compare(args):
         from .rolling import compare as rolling
         return rolling(args, emit)
     cmp, doc = _compare(args, args.out or "results")
+    curve = doc.get("static_curve")  # under --load-profile
     emit(args, doc, cmp.table() + f"\nmax |time - frequency domain| (31.5-630 Hz): "
-         f"{cmp.max_abs_db():.3f} dB\nwrote {', '.join(doc['files'])}")
+         f"{cmp.max_abs_db():.3f} dB" + ("" if curve is None else
+                                         f" (frequency domain at the profile's mean load "
+                                         f"{doc['load']:.6g} N)\nrail level against "
+                                         f"equilibrium at the quasi-static load: largest "
+                                         f"{curve['max_relative_deviation']:.3%} "
+                                         f"(t = {curve['from_time']:.3g} to {curve['to_time']:.3g} s)")
+         + f"\nwrote {', '.join(doc['files'])}")
 
 
 def _kinds_for_demo(args, folder):

@@ -377,9 +377,9 @@ def compare(args, x):
     refuse_unused(args)
     p = params_of(args)
     _single_load(args, p)
-    if getattr(args, "load_filter_frequency", None):
-        raise ParameterError("--load-filter-frequency is for one wheel (the multi-port FMUs "
-                             "have no load-following model yet)")
+    if getattr(args, "load_filter_frequency", None) or getattr(args, "load_profile", None):
+        raise ParameterError("--load-profile and --load-filter-frequency are for one wheel "
+                             "(the multi-port FMUs have no load-following model yet)")
     _served_pad(args, p, x)
     speed = speed_of(args, p)
     psd, rdoc = roughness_psd(args, p, speed, (20.0, 1000.0))

@@ -13,7 +13,7 @@ import numpy as np
 
 from .cosim import check_step, open_track_fmu, resolve_fmu, served_load, simulate
 from ..track.equilibrium import equilibrium_of
-from ..errors import positive, require
+from ..errors import ParameterError, positive, require
 from .excitation import random_roughness
 from ..frequency.roughness import psd_from_spec
 from ..frequency.spectra import (QUANTITIES, band_levels, band_ratio_db, band_spectra, nominal_band,
@@ -85,6 +85,20 @@ class Comparison:
                 "max_abs_difference_db_31_5_630": self.max_abs_db(), **self.meta}
 
 
+SLOW = 5.0  # Hz: under a load profile, the slow part removed before the bands (28 Hz on)
+
+
+def _dynamic(x, h, profile):
+    """The series ``x`` (step ``h``) for the bands: as it is, or under a load profile less its
+    slow part (:func:`~railtrack.timedomain.loadprofile.zero_phase_low_pass` at
+    :data:`SLOW` Hz, 1e-3 of the power at 28 Hz): the quasi-static response to the profile
+    is no periodic signal and would leak into every band through the window's ends."""
+    if profile is None:
+        return x
+    from .loadprofile import zero_phase_low_pass
+    return x - zero_phase_low_pass(x, h, SLOW)
+
+
 def _random_run(params, speed, window, settle, seed, psd, step, check, chosen=None):
     """The random roughness and step of a comparison, checked before any FMU work.
 
@@ -110,7 +124,7 @@ def _random_run(params, speed, window, settle, seed, psd, step, check, chosen=No
 def compare_random(params, pad="medium", speed=None, window=4.0, settle=0.5, step=1e-4,
                    seed=0, fmu_path=None, progress=None, track=None, scheme="hermite",
                    tolerance=0.01, log=None, *, speed_kmh=None, speed_ms=None, psd=None,
-                   load=None, load_filter_frequency=None):
+                   load=None, load_filter_frequency=None, profile=None):
     """Random-roughness run through the FMU and its band comparison (bands 31.5–630 Hz).
 
     ``speed_kmh`` (km/h) or ``speed_ms`` (m/s): running speed (default: the parameter
@@ -125,8 +139,25 @@ def compare_random(params, pad="medium", speed=None, window=4.0, settle=0.5, ste
     linearised at; outside the served range an error before anything is built.
     ``load_filter_frequency`` (Hz): the FMU's load-following model (> 0), compared with the
     frequency domain at ``load`` (its filter passes 0.2 % of the dynamic force at 44 Hz).
+    ``profile`` (:class:`~railtrack.timedomain.loadprofile.LoadProfile`, one wheel; not with
+    ``load``): the static wheel load follows it (the FMU starts at its first load); the
+    frequency domain is at its time-weighted mean over the analysed window, each series is
+    less its slow part (below 5 Hz) before the bands, and ``meta["static_curve"]`` compares the rail
+    level with the equilibrium at the filtered load
+    (:func:`~railtrack.timedomain.loadprofile.static_curve_deviation`).
     """
     speed = resolve_speed(params.speed, speed_kmh, speed_ms, speed, "compare_random")
+    if profile is not None:
+        require(load is None, "compare_random: with a load profile the load is the profile's")
+        require(profile.n_wheels == 1, f"--load-profile with {profile.n_wheels} load columns: "
+                "this comparison has one wheel (time,load)")
+        for F in (profile.load.min(), profile.load.max()):
+            try:
+                served_load(params, pad, float(F))
+            except ParameterError as exc:
+                raise ParameterError(f"--load-profile {profile.source}: a load of the profile"
+                                     f"{str(exc).removeprefix('--load')}") from None
+        load = float(profile.load[0, 0])
     load = served_load(params, pad, load)
     window, settle, rough, step = _random_run(
         params, speed, window, settle, seed, psd, step,
@@ -140,16 +171,26 @@ def compare_random(params, pad="medium", speed=None, window=4.0, settle=0.5, ste
                                load_filter_frequency=load_filter_frequency)
     try:
         # fade in (well inside the discarded transient) so the run starts without an impact
-        run = simulate(track, params, rough, settle + window, step, scheme, progress=progress,
-                       ramp=0.1 * settle, tolerance=tolerance, load=load)
+        if profile is None:
+            run = simulate(track, params, rough, settle + window, step, scheme,
+                           progress=progress, ramp=0.1 * settle, tolerance=tolerance, load=load)
+        else:
+            from .loadprofile import simulate_with_profile
+            run = simulate_with_profile(track, params, rough, profile, settle + window, step,
+                                        ramp=0.1 * settle, scheme=scheme, progress=progress,
+                                        tolerance=tolerance)
     finally:
         if own:
             track.close()
     centre, lower, upper = third_octave_bands(31.5, 630.0)
     k0 = int(round(settle / step))
     n = int(round(window / step))
-    td = {q: window_band_rms(getattr(run, _series(q))[k0:k0 + n], step, lower, upper)
+    td = {q: window_band_rms(_dynamic(getattr(run, _series(q)), step, profile)[k0:k0 + n],
+                             step, lower, upper)
           for q in QUANTITIES}
+    start_load = load
+    if profile is not None:  # the frequency domain at the mean load of the analysed window
+        load = served_load(params, pad, profile.mean(settle + window, start=settle))
     eq = equilibrium_of(params, pad, load)
     fd = {law: band_spectra(params, pad, law, None, 31.5, 630.0, equilibrium=eq, speed_ms=speed,
                             psd=psd)
@@ -160,6 +201,19 @@ def compare_random(params, pad="medium", speed=None, window=4.0, settle=0.5, ste
             "fmu": str(track.path) if hasattr(track, "path") else None,
             "fmu_parameter_digest": getattr(track, "parameter_digest", None),
             "contact_lost": bool(run.meta["contact_lost"])}
+    if profile is not None:
+        from .loadprofile import static_curve_deviation
+        meta["load_profile"] = {**run.meta["load_profile"], "load_start": start_load,
+                                "mean_load": load, "mean_over": [settle, settle + window],
+                                "note": "static wheel load Q(t) of the profile (linear "
+                                        "between rows); the FMU's static_load is its start "
+                                        "value, the frequency domain is at its time-weighted "
+                                        "mean over the analysed window (key load); every "
+                                        "series less its slow part (zero-phase low-pass at "
+                                        f"{SLOW:g} Hz) before the bands"}
+        meta["load_filter_frequency"] = float(load_filter_frequency or 0.0)
+        meta["static_curve"] = static_curve_deviation(run, params, pad,
+                                                      load_filter_frequency, settle)
     return Comparison(centre, td, {q: getattr(fd["causal"], q) for q in QUANTITIES},
                       {q: getattr(fd["hysteretic"], q) for q in QUANTITIES}, run, meta)
 

@@ -30,7 +30,8 @@ from ..errors import ParameterError, require
 from .cosim import Run, _rate_of, simulate, top_frequency
 
 __all__ = ["LoadProfile", "read_load_profile", "load_profile", "wheel_load_motion",
-           "ProfileRoughness", "ProfileRun", "simulate_with_profile"]
+           "ProfileRoughness", "ProfileRun", "simulate_with_profile", "static_curve_deviation",
+           "zero_phase_low_pass"]
 
 
 @dataclass(frozen=True)
@@ -52,12 +53,15 @@ class LoadProfile:
         """``Q(t)`` (N) of ``wheel`` at times ``t`` (s), vectorised."""
         return np.interp(np.asarray(t, dtype=float), self.time, self.load[:, wheel])
 
-    def mean(self, duration, wheel=0):
-        """Time average of ``Q`` over ``[0, duration]`` (N): the load of the frequency
-        domain the run is compared with."""
-        t = np.union1d(self.time[self.time < duration], [duration])
+    def mean(self, duration, wheel=0, start=0.0):
+        """Time average of ``Q`` over ``[start, duration]`` (s; N): the load of the
+        frequency domain the run is compared with (exact for the piecewise-linear
+        profile)."""
+        inside = (self.time > start) & (self.time < duration)
+        t = np.union1d(self.time[inside], [start, duration])
         q = self.at(t, wheel)
-        return float(np.trapezoid(q, t) / duration) if duration > 0 else float(q[0])
+        span = duration - start
+        return float(np.trapezoid(q, t) / span) if span > 0 else float(q[0])
 
 
 def load_profile(time, load, source=""):
@@ -205,3 +209,68 @@ def static_curve_error(run, w0_of, settle=0.0):
     ref = w0_of(run.wheel_load[keep])
     return float(np.max(np.abs(run.rail_displacement[keep] / ref - 1))) if keep.any() \
         else math.nan
+
+
+REFERENCE_FILTER = 2.0  # Hz: the library's load filter, the reference's when the run has none
+SETTLED = 9.24  # wc t: the critically damped filter's step response within 1e-3, (1 + x) e^-x
+
+
+def zero_phase_low_pass(x, h, f_c):
+    """Samples ``x`` (step ``h`` s) forward and backward through the critically damped
+    ``wc² / (s + wc)²``, ``wc = 2π f_c`` (Hz; first-order hold): the slow part of ``x``
+    without the filter's lag (magnitude ``|H|²``: 1e-4 at ten times ``f_c``). The ends are
+    continued by odd reflection over the filter's settling time, which carries a trend on."""
+    from scipy.signal import cont2discrete, filtfilt
+    wc = 2 * math.pi * f_c
+    b, a, _ = cont2discrete(([wc * wc], [1.0, 2 * wc, wc * wc]), h, method="foh")
+    x = np.asarray(x, dtype=float)
+    return filtfilt(np.ravel(b), a, x, padlen=min(x.size - 1, int(SETTLED / (wc * h)) + 1))
+
+
+def static_curve_deviation(run, params, pad, f_c, settle, n_loads=120):
+    """The rail level of a run under a load profile against ``equilibrium --load`` along
+    it. The slow parts of the contact force (``F̄``, the quasi-static load: the profile's
+    ``Q(t)`` up to the wheel's inertia) and of ``d = w − w0(F̄)`` are taken by
+    :func:`zero_phase_low_pass` at ``f_c`` Hz (the FMU's ``load_filter_frequency``;
+    :data:`REFERENCE_FILTER` when the run has none), which takes out the roughness' dynamic
+    response (≥ 20 Hz: 1e-2 at 2 Hz) without delaying the slow part; returned: the largest
+    ``|d̄ / w0(F̄)|`` after ``settle`` s and away from either end by the filter's settling
+    time ``9.24 / wc`` (the filtered ends are not settled). ``w0`` is
+    :func:`railtrack.track.equilibrium.equilibrium_of` at ``n_loads`` loads spanning ``F̄``,
+    monotone cubic between them. A JSON-ready dict that says what it was computed with."""
+    from scipy.interpolate import PchipInterpolator
+    from ..track.equilibrium import equilibrium_of
+    f_ref = float(f_c) if f_c else REFERENCE_FILTER
+    t = run.time
+    h = float(t[1] - t[0])
+    require(np.allclose(np.diff(t), h, rtol=1e-9, atol=0.0),
+            "static_curve_deviation: needs rows at a constant step")
+    fbar = zero_phase_low_pass(run.contact_force, h, f_ref)
+    lo, hi = float(fbar.min()), float(fbar.max())
+    if hi - lo < 1e-6 * hi:
+        w0 = np.full_like(fbar, equilibrium_of(params, pad, 0.5 * (lo + hi)).w0)
+    else:
+        grid = np.linspace(lo, hi, n_loads)
+        w0 = PchipInterpolator(grid, [equilibrium_of(params, pad, F).w0 for F in grid])(fbar)
+    level = zero_phase_low_pass(run.rail_displacement - w0, h, f_ref)
+    edge = SETTLED / (2 * math.pi * f_ref)  # the filter's settling time at either end
+    t_from, t_to = max(float(settle), float(t[0]) + edge), float(t[-1]) - edge
+    keep = (t >= t_from) & (t <= t_to)
+    require(keep.any(), f"the run is too short for the static curve: it needs more than "
+            f"{2 * edge:.3g} s (twice the {f_ref:g} Hz filter's settling time) after "
+            f"{float(settle):g} s")
+    rel = np.abs(level[keep] / w0[keep])
+    k = int(np.argmax(rel))
+    return {"max_relative_deviation": float(rel[k]), "at_time": float(t[keep][k]),
+            "load_at_it": float(fbar[keep][k]), "from_time": t_from, "to_time": t_to,
+            "filter_frequency": f_ref,
+            "computed_with": (
+                "rail_displacement w(t) against the equilibrium w0 at the quasi-static load "
+                "F̄ (the contact force's slow part, the profile's load up to the wheel's "
+                "inertia): F̄ and w - w0(F̄) low-passed forward and backward (no lag) through "
+                f"the critically damped filter wc²/(s+wc)² at {f_ref:g} Hz ("
+                + ("the FMU's load_filter_frequency" if f_c else "the library's choice; the "
+                   "run's model has no load filter")
+                + f"), relative to w0(F̄), largest over t = {t_from:.4g} to {t_to:.4g} s (the "
+                f"filter settled: {edge:.3g} s from either end, and after --settle); w0 from railtrack.track.equilibrium at {n_loads} loads over "
+                f"{lo:.6g} to {hi:.6g} N, monotone cubic between them")}

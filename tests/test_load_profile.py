@@ -140,3 +140,115 @@ def test_compare_with_the_load_filter_matches_the_spectrum_at_the_load(tmp_path,
                                                        / ref)).max()))
     print(f"compare with the load filter at 50 kN: worst band {worst:.3f} dB")
     assert worst <= 0.42
+
+
+CURVE = ([0.0, 0.3, 2.3, 3.0], [60e3, 60e3, 40e3, 40e3])  # a load drop within the window
+
+
+def cli_json(argv, capsys):
+    capsys.readouterr()
+    assert cli_main(argv + ["--json"]) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def smoothed(x, h, T=0.1):
+    """Two centred moving averages over ``T`` s (triangular, no lag): the roughness'
+    response (>= 20 Hz) to 1 % (sinc^2 at 3/T), a quasi-static kink smoothed over T/2."""
+    k = int(round(T / h))
+    box = np.ones(k) / k
+    return np.convolve(np.convolve(x, box, "same"), box, "same")
+
+
+def rail_level_error(run, instants, capsys):
+    """Largest ``|mean w / w0(mean F) - 1|`` at ``instants`` (s): the test's own smoothing,
+    ``railtrack equilibrium --load`` at the smoothed contact force."""
+    h = run.time[1] - run.time[0]
+    w, F = smoothed(run.rail_displacement, h), smoothed(run.contact_force, h)
+    k = np.searchsorted(run.time, instants)
+    return max(abs(w[i] / cli_w0(F[i], capsys) - 1) for i in k)
+
+
+def test_compare_with_a_load_profile(params, fmus, capsys):
+    """``compare --load-profile``: a load drop 60 -> 40 kN under random roughness with the
+    load-following model. The profile's time-weighted mean over the analysed window against
+    quadrature here; the bands against the quasi-stationary spectrum, the band power of
+    ``spectrum --load Q --damping causal`` averaged over the window's loads (Gauss-Legendre
+    in time, here), and the frequency domain at the mean as the output gives it (a
+    small-variation approximation: measured below); the rail level against ``equilibrium
+    --load`` at the quasi-static load (smoothed here by moving averages). The fixed-load
+    model stays linearised at 60 kN: the reported ``static_curve`` measures how far that is
+    off as the test's own estimate does."""
+    from railtrack.timedomain.compare import compare_random
+    prof = load_profile(*CURVE)
+    window, settle = 2.0, 0.5
+    t = np.linspace(settle, settle + window, 200001)
+    mean = float(np.trapezoid(np.interp(t, *CURVE), t) / window)
+    runs = {f_c: compare_random(params, "medium", window=window, settle=settle, step=1e-4,
+                                fmu_path=str(fmus["native"]), speed_ms=160 / 3.6,
+                                load_filter_frequency=f_c, profile=prof)
+            for f_c in (2.0, 0.0)}
+    cmp = runs[2.0]
+    assert abs(cmp.meta["load"] / mean - 1) <= 1e-9
+    assert cmp.meta["load_profile"]["load_start"] == 60e3
+
+    def spectrum(F):
+        return cli_json(["spectrum", "--pad", "medium", "--damping", "causal", "--speed",
+                         "160", "--load", repr(float(F))], capsys)
+    # band power over the window: the ramp 0.5 .. 2.3 s by 6-point Gauss-Legendre, 40 kN after
+    x, wts = np.polynomial.legendre.leggauss(6)
+    ts = settle + (2.3 - settle) * (x + 1) / 2
+    parts = [(w * (2.3 - settle) / 2 / window, spectrum(np.interp(tk, *CURVE)))
+             for tk, w in zip(ts, wts)] + [((settle + window - 2.3) / window, spectrum(40e3))]
+    at_mean = spectrum(mean)
+    worst = {"quasi-stationary": 0.0, "at the mean": 0.0}
+    for q in ("contact_force_rms", "wheel_velocity_rms", "rail_velocity_rms"):
+        centre = parts[0][1]["band_centre"]
+        qs = np.sqrt(sum(w * np.array(d[q]) ** 2 for w, d in parts))
+        for name, ref in (("quasi-stationary", qs), ("at the mean", np.array(at_mean[q]))):
+            ref = np.interp(cmp.band_centre, centre, ref)
+            worst[name] = max(worst[name], float(np.abs(20 * np.log10(cmp.time_domain[q]
+                                                                     / ref)).max()))
+    instants = np.linspace(0.75, 1.75, 11)  # inside the settled interval, on the ramp
+    level = {f_c: rail_level_error(r.run, instants, capsys) for f_c, r in runs.items()}
+    got = {f_c: r.meta["static_curve"]["max_relative_deviation"] for f_c, r in runs.items()}
+    print(f"compare --load-profile 60 -> 40 kN, mean {mean:.0f} N: worst band "
+          f"{worst['quasi-stationary']:.3f} dB against the quasi-stationary spectrum, "
+          f"{worst['at the mean']:.3f} dB against the one at the mean load; rail level vs "
+          f"equilibrium (test / reported): filter 2 Hz {level[2.0]:.3%} / {got[2.0]:.3%}, "
+          f"fixed-load model {level[0.0]:.3%} / {got[0.0]:.3%}")
+    # measured 0.55 dB (31.5-40 Hz bands; one 2 s realisation: the fixed-load model's at a
+    # constant load, 0.25 dB, plus the quasi-stationary approximation); 0.9 dB with the slow
+    # part left in (the load drop leaks into the top bands of the wheel's velocity)
+    assert worst["quasi-stationary"] <= 0.7
+    assert level[2.0] <= 3e-3 and got[2.0] <= 3e-3  # measured 2.8e-4 and 4.1e-4
+    assert level[0.0] >= 5e-3  # the fixed-load model misses the load drop (8e-3)
+    assert abs(got[0.0] / level[0.0] - 1) <= 0.2  # the reported measure is the test's
+
+
+def test_compare_cli_with_a_load_profile(tmp_path, capsys, fmus):
+    """``compare --load-profile`` from the command line: today's keys plus the profile's,
+    a window too short for the static curve said (not refused), bad combinations and a
+    profile beyond the served loads refused naming the option."""
+    prof = tmp_path / "p.csv"
+    prof.write_text("time,load\n0,60000\n0.3,55000\n")
+    args = ["compare", "--pad", "medium", "--speed", "160", "--window", "0.5", "--settle",
+            "0.2", "--step", "1e-4", "--load-profile", str(prof), "--fmu",
+            str(fmus["native"]), "--out", str(tmp_path / "cmp")]
+    doc = cli_json(args + ["--load-filter-frequency", "2"], capsys)
+    for key in ("band_centre", "time_domain", "difference_db", "max_abs_difference_db_31_5_630",
+                "load", "load_profile", "load_filter_frequency", "static_curve"):
+        assert key in doc
+    assert doc["static_curve"]["max_relative_deviation"] is None
+    assert any("too short" in w for w in doc["warnings"])
+    t = np.linspace(0.2, 0.7, 100001)  # the analysed window; the profile held after 0.3 s
+    mean = np.trapezoid(np.interp(t, [0.0, 0.3], [60e3, 55e3]), t) / 0.5
+    assert abs(doc["load"] / mean - 1) <= 1e-9
+    bad = tmp_path / "far.csv"
+    bad.write_text("time,load\n0,60000\n0.3,160000\n")
+    for extra, needle in ((["--load", "5e4"], "--load with --load-profile"),
+                          (["--load-profile", str(bad)], "a load of the profile 160000 N is "
+                                                         "outside"),
+                          (["--wheels", "2", "--spacing", "2.5"], "are for one wheel")):
+        capsys.readouterr()
+        assert cli_main(args + extra) == 2
+        assert needle in capsys.readouterr().err

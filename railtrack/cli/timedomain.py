@@ -119,6 +119,9 @@ def _compare(args, out, fmu=None, plots=True):
     if cmp.meta.get("contact_lost"):
         warn(args, "the contact was lost during the run: the linear frequency domain assumes "
                    "a closed contact, so the band differences compare different models")
+    curve = cmp.meta.get("static_curve")
+    if curve is not None and curve["max_relative_deviation"] is None:
+        warn(args, f"rail level along the load profile {curve['note']}")
     if not plots:
         return cmp, add_missing(cmp.to_dict(), provenance(args, p, load))
     load = cmp.meta["load"]  # under a profile: its mean over the window
@@ -154,6 +157,8 @@ def cmd_compare(args):
         return rolling(args, emit)
     cmp, doc = _compare(args, args.out or "results")
     curve = doc.get("static_curve")  # under --load-profile
+    if curve is not None and curve["max_relative_deviation"] is None:
+        curve = None
     emit(args, doc, cmp.table() + f"\nmax |time - frequency domain| (31.5-630 Hz): "
          f"{cmp.max_abs_db():.3f} dB" + ("" if curve is None else
                                          f" (frequency domain at the profile's mean load "

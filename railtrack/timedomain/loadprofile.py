@@ -256,9 +256,12 @@ def static_curve_deviation(run, params, pad, f_c, settle, n_loads=120):
     edge = SETTLED / (2 * math.pi * f_ref)  # the filter's settling time at either end
     t_from, t_to = max(float(settle), float(t[0]) + edge), float(t[-1]) - edge
     keep = (t >= t_from) & (t <= t_to)
-    require(keep.any(), f"the run is too short for the static curve: it needs more than "
-            f"{2 * edge:.3g} s (twice the {f_ref:g} Hz filter's settling time) after "
-            f"{float(settle):g} s")
+    if not keep.any():  # said in the output, not refused: the bands are still compared
+        return {"max_relative_deviation": None, "from_time": t_from, "to_time": t_to,
+                "filter_frequency": f_ref,
+                "note": f"not computed: the run is too short, the {f_ref:g} Hz filter settles "
+                        f"in {edge:.3g} s from either end (and after --settle); lengthen "
+                        "--window"}
     rel = np.abs(level[keep] / w0[keep])
     k = int(np.argmax(rel))
     return {"max_relative_deviation": float(rel[k]), "at_time": float(t[keep][k]),

@@ -517,8 +517,7 @@ fmi2Status fmi2SetContinuousStates(fmi2Component comp, const fmi2Real x[], size_
                RT_NX);
         return fmi2Error;
     }
-    for (size_t i = 0; i < nx; i++)
-        c->m.d.x[i] = x[i];
+    rt_set_states(&c->m, x);
     return fmi2OK;
 }
 
@@ -545,8 +544,7 @@ fmi2Status fmi2GetContinuousStates(fmi2Component comp, fmi2Real x[], size_t nx)
     COMPONENT(GetContinuousStates)
     if (nx != RT_NX || !x)
         return fmi2Error;
-    for (size_t i = 0; i < nx; i++)
-        x[i] = c->m.d.x[i];
+    rt_get_states(&c->m, x);
     return fmi2OK;
 }
 
@@ -556,7 +554,6 @@ fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component comp, fmi2Real x_nomi
     COMPONENT(GetNominalsOfContinuousStates)
     if (nx != RT_NX || !x_nominal)
         return fmi2Error;
-    for (size_t i = 0; i < nx; i++)
-        x_nominal[i] = 1.0;
+    rt_state_nominals(&c->m, x_nominal);
     return fmi2OK;
 }

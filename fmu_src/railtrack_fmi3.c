@@ -579,8 +579,7 @@ fmi3Status fmi3SetContinuousStates(fmi3Instance instance, const fmi3Float64 x[],
                RT_NX);
         return fmi3Error;
     }
-    for (size_t i = 0; i < nx; i++)
-        c->m.d.x[i] = x[i];
+    rt_set_states(&c->m, x);
     return fmi3OK;
 }
 
@@ -607,8 +606,7 @@ fmi3Status fmi3GetContinuousStates(fmi3Instance instance, fmi3Float64 x[], size_
     COMPONENT()
     if (nx != RT_NX || !x)
         return fmi3Error;
-    for (size_t i = 0; i < nx; i++)
-        x[i] = c->m.d.x[i];
+    rt_get_states(&c->m, x);
     return fmi3OK;
 }
 
@@ -618,8 +616,7 @@ fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance, fmi3Float64 
     COMPONENT()
     if (nx != RT_NX || !nominals)
         return fmi3Error;
-    for (size_t i = 0; i < nx; i++)
-        nominals[i] = 1.0;
+    rt_state_nominals(&c->m, nominals);
     return fmi3OK;
 }
 

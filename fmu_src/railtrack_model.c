@@ -320,13 +320,6 @@ int rt_select(rt_instance *m)
                m->d.filter_hz, RT_FILTER_MAX);
         return RT_ERROR;
     }
-    if (m->me && m->d.filter_hz > 0.0) {
-        rt_log(m, RT_ERROR, "logStatusError",
-               "load_filter_frequency = %g Hz: model exchange supports only 0 (the fixed-load "
-               "model at static_load); the load-scheduled model is co-simulation only",
-               m->d.filter_hz);
-        return RT_ERROR;
-    }
     for (int k = 0; k < 4; k++)
         for (int p = 0; p < RT_NP; p++)
             if (!isfinite(m->d.u[k][p])) {
@@ -811,15 +804,60 @@ void rt_me_outputs(rt_instance *m)
     }
 }
 
+/* model exchange states: the modal states d.x (fixed load: the blend's; scheduled: every
+ * grid fit's), then, one wheel, the filter's Fm and Fm' (d.xf) */
+#define RT_NXM (RT_NX - RT_NXF)
+
+static double me_state(const rt_instance *m, int i)
+{
+#if RT_NXF > 0
+    if (i >= RT_NXM)
+        return m->d.xf[i - RT_NXM];
+#endif
+    return m->d.x[i];
+}
+
+void rt_get_states(rt_instance *m, double *x)
+{
+    for (int i = 0; i < RT_NXM; i++)
+        x[i] = m->d.x[i];
+    for (int i = RT_NXM; i < RT_NX; i++)
+        x[i] = m->d.xf[i - RT_NXM];
+}
+
+void rt_set_states(rt_instance *m, const double *x)
+{
+    for (int i = 0; i < RT_NXM; i++)
+        m->d.x[i] = x[i];
+    for (int i = RT_NXM; i < RT_NX; i++)
+        m->d.xf[i - RT_NXM] = x[i];
+}
+
+/* nominal magnitudes for a host's error control: 1 for the modal states, the static load
+ * (N, N/s) for the filter's */
+void rt_state_nominals(const rt_instance *m, double *x)
+{
+    for (int i = 0; i < RT_NX; i++)
+        x[i] = i < RT_NXM ? 1.0 : m->d.static_load;
+}
+
+/* scheduled (one wheel): every grid fit on e = F - Fm, the filter
+ * Fm'' = wc^2 (F - Fm) - 2 wc Fm' (the co-simulation's model, railtrack_model.h) */
 void rt_derivatives(const rt_instance *m, double *dx)
 {
     double u0[RT_NP];
     for (int i = 0; i < RT_NX; i++)
         dx[i] = 0.0;
-    if (!m->pad || m->scheduled)
+    if (!m->pad)
         return;
     for (int p = 0; p < RT_NP; p++)
-        u0[p] = m->d.u[0][p] - m->d.static_load;
+        u0[p] = m->d.u[0][p] - (m->scheduled ? m->d.xf[0] : m->d.static_load);
+#if RT_NXF == 2
+    if (m->scheduled) {
+        dx[RT_NX - 2] = m->d.xf[1];
+        dx[RT_NX - 1] = m->wc * (m->wc * u0[0] - 2.0 * m->d.xf[1]);
+    }
+#endif
     for (int k = 0; k < m->n_blk; k++) {
         const rt_block *b = m->blk[k].b;
         const int i = m->blk[k].i;
@@ -921,7 +959,7 @@ int rt_get_real(rt_instance *m, unsigned vr, double *value)
             const unsigned n = one ? RT_NX0 : RT_NX - RT_NX0, k = vr - base;
             const int i = (int)(k % n) + (one ? 0 : RT_NX0);
             if (k < n) {
-                *value = m->d.x[i];
+                *value = me_state(m, i);
                 return RT_OK;
             }
             {

@@ -29,6 +29,12 @@
  * above it the quadratic particular solution of (D + wc)^2 e = F'' + 2 wc F' plus the
  * transient (d0' + q' s) e^{-wc s} in closed form (which cancel badly for small wc h).
  *
+ * Model exchange runs the same load-scheduled model as a continuous-time parameter-varying
+ * state equation: states every grid fit's modal states, then Fm and Fm' (RT_NXF = 2, one
+ * wheel), x_i' = A_i x_i + B_i (F - Fm), the filter's equation above, the outputs those of
+ * the co-simulation (sched_outputs). The fixed-load model uses the blend's states only (the
+ * rest stay 0).
+ *
  * C99, no global mutable state, no allocation and no I/O in the stepping path: messages
  * reach the host only through the logger callback of the interface.
  */
@@ -165,6 +171,10 @@ int rt_do_step(rt_instance *m, double t, double h);
 /* model exchange */
 void rt_me_outputs(rt_instance *m);
 void rt_derivatives(const rt_instance *m, double *dx);
+/* the RT_NX model-exchange states: modal states, then (one wheel) the filter's Fm, Fm' */
+void rt_get_states(rt_instance *m, double *x);
+void rt_set_states(rt_instance *m, const double *x);
+void rt_state_nominals(const rt_instance *m, double *x);
 int rt_set_state_data(rt_instance *m, const rt_data *d);
 void rt_log(rt_instance *m, int status, const char *category, const char *fmt, ...);
 int rt_serialize(const rt_data *d, unsigned char *bytes, size_t size);

@@ -208,8 +208,17 @@ def test_model_description_publishes_the_range(fmus, unzipped, lfits):
         f = v["load_filter_frequency"]
         assert f.valueReference == 13 and f.causality == "parameter"
         assert (float(f.start), float(f.min), float(f.max)) == (0.0, 0.0, 20.0)
-        assert md.numberOfContinuousStates == max(
-            a.order + b.order for fl in lfits.values() for a, b in zip(fl.models, fl.models[1:]))
+        # model exchange: every grid fit's states (the load-scheduled model), the first ones
+        # (the largest blend of two neighbours) at their value references of issue 11, then
+        # the load filter's filtered_load and filtered_load_rate
+        n_blend = max(a.order + b.order for fl in lfits.values()
+                      for a, b in zip(fl.models, fl.models[1:]))
+        n_all = max(sum(m.order for m in fl.models) for fl in lfits.values())
+        assert md.numberOfContinuousStates == n_all + 2
+        s0 = v["modal_state[1]"].valueReference
+        assert v[f"der(modal_state[{n_blend}])"].valueReference == s0 + 2 * n_blend - 1
+        assert v["filtered_load"].valueReference == s0 + 2 * n_blend + n_all - n_blend
+        assert v["der(filtered_load_rate)"].valueReference == s0 + 2 * (n_all + 2) - 1
         assert fmus[kind].stat().st_size <= 2e6  # issue 11: the FMU stays small (0.28 MB)
         if kind == "native3":
             assert v["time"].valueReference == 14
@@ -254,19 +263,157 @@ def test_fmpy_simulate_with_a_load_out_of_range_fails_with_the_range(fmus, kind)
     assert "ExitInitializationMode failed with status 3" in res.stderr
 
 
-def test_model_exchange_refuses_the_load_filter(unzipped, capfd):
-    md, folder = unzipped["native"]
-    m = FMU2Model(guid=md.guid, unzipDirectory=folder,
-                  modelIdentifier=md.modelExchange.modelIdentifier, instanceName="me")
-    m.instantiate(loggingOn=True)
-    m.setupExperiment(startTime=0.0)
-    m.setReal([13], [2.0])
-    m.enterInitializationMode()
-    with pytest.raises(Exception, match="status 3"):
+# ---- issue 23 item 2: the load-scheduled model in model exchange ----------------------
+
+RAMP = ([0.0, 1.0, 9.0, 10.0], [100e3, 100e3, 30e3, 30e3])
+
+
+def me_model(unzipped, kind, pad, load, f_c):
+    """An instance of the FMI 2.0 / 3.0 model-exchange interface in continuous-time mode
+    with ``load_filter_frequency = f_c``; returns ``(model, n, set_force, get_real, dx)``."""
+    from fmpy.fmi3 import FMU3Model
+    md, folder = unzipped[kind]
+    n = md.numberOfContinuousStates
+    if kind == "native":
+        m = FMU2Model(guid=md.guid, unzipDirectory=folder,
+                      modelIdentifier=md.modelExchange.modelIdentifier, instanceName="me")
+        m.instantiate()
+        m.setupExperiment(startTime=0.0)
+        m.setString([3], [pad])
+        m.setReal([4, 13], [load, f_c])
+        m.enterInitializationMode()
         m.exitInitializationMode()
-    assert "load_filter_frequency = 2 Hz: model exchange supports only 0" in "".join(
-        capfd.readouterr())
+        m.enterEventMode()
+        m.newDiscreteStates()
+        set_real, get_real, dx = m.setReal, m.getReal, m.getDerivatives
+    else:
+        m = FMU3Model(guid=md.guid, unzipDirectory=folder,
+                      modelIdentifier=md.modelExchange.modelIdentifier, instanceName="me")
+        m.instantiate()
+        m.setString([3], [pad])
+        m.setFloat64([4, 13], [load, f_c])
+        m.enterInitializationMode(startTime=0.0)
+        m.exitInitializationMode()
+        m.updateDiscreteStates()
+        set_real, get_real, dx = m.setFloat64, m.getFloat64, m.getContinuousStateDerivatives
+    m.enterContinuousTimeMode()
+    return m, n, lambda F: set_real([0], [F]), get_real, dx
+
+
+@pytest.mark.parametrize("kind", ["native", "native3"])
+def test_model_exchange_ramp_under_cvode_follows_the_static_curve(unzipped, ramp_run, kind,
+                                                                   capsys):
+    """The issue's ramp, 100 -> 30 kN over 8 s, as the contact force of the model-exchange
+    FMU with load_filter_frequency = 2 Hz, integrated by CVode (fmpy's SUNDIALS binding;
+    the harness sets the force of the ramp at every right-hand-side evaluation, so the
+    input is continuous, not held between output points): the rail displacement within 1 %
+    of ``railtrack equilibrium --load F(t)`` at 20 instants, and close to the co-simulation
+    of the same model (``ramp_run``, force held over 2e-4 s steps)."""
+    from fmpy.sundials import CVodeSolver
+    m, n, set_force, get_real, get_dx = me_model(unzipped, kind, "medium", 100e3, 2.0)
+
+    def set_time(t):
+        m.setTime(t)
+        set_force(float(np.interp(t, *RAMP)))
+    solver = CVodeSolver(nx=n, nz=0, get_x=m.getContinuousStates, set_x=m.setContinuousStates,
+                         get_dx=get_dx, get_z=m.getEventIndicators,
+                         get_nominals=m.getNominalsOfContinuousStates, set_time=set_time,
+                         input=None, startTime=0.0, maxStep=0.05, relativeTolerance=1e-6,
+                         maxNumSteps=100000)
+    h, force, w_cs = ramp_run
+    worst, gap, t = 0.0, 0.0, 0.0
+    for tk in np.linspace(0.5, 10.0, 20):
+        t = solver.step(t, tk)[2]
+        set_time(t)
+        w = get_real([1])[0]
+        worst = max(worst, abs(w / cli_w0("medium", np.interp(t, *RAMP), capsys) - 1))
+        gap = max(gap, abs(w / w_cs[int(round(t / h)) - 1] - 1))
+    del solver
+    m.terminate()
     m.freeInstance()
+    print(f"{kind}: model exchange under CVode, ramp 100 -> 30 kN: worst {worst:.3%} off the "
+          f"static curve, {gap:.1e} off the co-simulation")
+    # measured 0.50 % (as co-simulation: near the zone transition at 33.9 kN)
+    assert worst <= 0.01, f"w(t) vs w0(F(t)): {worst:.2%} (bound 1 %)"
+    assert gap <= 3e-7  # measured 5e-8 (CVode's tolerance; the held force's midpoint values)
+
+
+def frozen_response(unzipped, pad, load, f):
+    """The load-scheduled model-exchange FMU linearised about rest at ``load`` (states and
+    input perturbed, derivatives and output read back): checks its structure (the grid fits
+    driven by F - Fm, the filter driven by F alone, idle states inert) and returns the
+    frequency response w/F at ``f`` (Hz), the active modal poles and the filter's block."""
+    m, n, set_force, get_real, get_dx = me_model(unzipped, "native", pad, load, 2.0)
+    x0 = np.zeros(n)
+    x0[-2] = load  # the filter at rest under the load
+
+    def at(x, F):
+        m.setContinuousStates((c_double * n)(*x), n)
+        set_force(F)
+        dx = (c_double * n)()
+        get_dx(dx, n)
+        return np.array(dx), get_real([1])[0]
+    A, C = np.empty((n, n)), np.empty(n)
+    for i in range(n):  # central differences: the output is nonlinear in Fm only
+        e = np.zeros(n)
+        e[i] = 1.0
+        (dp, wp), (dm, wm) = at(x0 + e, load), at(x0 - e, load)
+        A[:, i], C[i] = (dp - dm) / 2, (wp - wm) / 2
+    (dp, wp), (dm, wm) = at(x0, load + 1.0), at(x0, load - 1.0)
+    B, D = (dp - dm) / 2, (wp - wm) / 2
+    m.terminate()
+    m.freeInstance()
+    nm = n - 2
+    act = np.flatnonzero(np.abs(A[:nm, :nm]).sum(axis=0) + np.abs(B[:nm]) > 0)
+    idle = np.setdiff1d(np.arange(nm), act)
+    assert not A[idle].any() and not A[:, idle].any() and not C[idle].any() and D == 0.0
+    assert np.array_equal(A[act, nm], -B[act]) and not A[act, nm + 1].any()
+    assert not A[nm:, :nm].any()
+    Amm, Bm, Cm, Aff, Bf, Cf = A[np.ix_(act, act)], B[act], C[act], A[nm:, nm:], B[nm:], C[nm:]
+    s = 2j * np.pi * np.asarray(f)
+    det = (s - Aff[0, 0]) * (s - Aff[1, 1]) - Aff[0, 1] * Aff[1, 0]
+    Hm = ((s - Aff[1, 1]) * Bf[0] + Aff[0, 1] * Bf[1]) / det  # Fm / F
+    Hv = ((s - Aff[0, 0]) * Bf[1] + Aff[1, 0] * Bf[0]) / det  # Fm' / F
+    lam, V = np.linalg.eig(Amm)  # modal blocks: distinct poles, V well conditioned
+    alpha = ((Cm @ V) * np.linalg.solve(V, Bm)) @ (1 / (s[None, :] - lam[:, None]))
+    return alpha * (1 - Hm) + Cf[0] * Hm + Cf[1] * Hv, lam, (Aff, Bf)
+
+
+@pytest.mark.parametrize("pad,load", [("medium", 100e3), ("medium", 50e3), ("soft", 35010.0),
+                                      ("stiff", 77777.0), ("medium", 25e3)])
+def test_model_exchange_scheduled_at_a_frozen_load(params, unzipped, pad, load):
+    """At every frozen load the load-scheduled model-exchange state equation is stable, its
+    filter the critically damped one at 2 Hz, its static compliance dw0/dF of the
+    equilibrium (central differences of ``solve_equilibrium``), its receptance above the
+    filter the analytical causal one at that load (the blend's fit), and its mobility
+    ``i w G`` passive but for a sliver below 0.2 Hz (the Hermite slope of w0 against the
+    blend's static gain, 3e-4 apart: measured -2.4e-5 of |Y| at worst)."""
+    f = np.geomspace(1e-3, 2e4, 3000)
+    G, lam, (Aff, Bf) = frozen_response(unzipped, pad, load, f)
+    wc = 2 * np.pi * 2.0
+    assert lam.real.max() < 0
+    assert np.allclose(Aff, [[0.0, 1.0], [-wc * wc, -2 * wc]], rtol=1e-14, atol=0)
+    assert np.allclose(Bf, [0.0, wc * wc], rtol=1e-14, atol=0)
+    v = params.variant(pad)
+    dF = 1e-3 * load
+    slope = (solve_equilibrium(v.law, params.EI, load + dF, w_limit=v.w_limit).w0
+             - solve_equilibrium(v.law, params.EI, load - dF, w_limit=v.w_limit).w0) / (2 * dF)
+    G0 = frozen_response(unzipped, pad, load, [1e-9])[0][0]
+    static = abs(G0 / slope - 1)
+    band = (f >= 30.0) & (f <= 700.0)  # |H| <= 0.5 %; at 6 Hz (|H| = 10 %) 0.9 % off
+    ref, _ = causal(params, pad, load, f[band])
+    err = np.max(np.abs(G[band] - ref)) / np.max(np.abs(ref))
+    Y = 2j * np.pi * f * G
+    margin = Y.real / np.abs(Y)
+    print(f"{pad} {load:g} N frozen: receptance 30-700 Hz {err:.2%} off the causal one; "
+          f"passivity margin {margin.min():.1e} (at {f[np.argmin(margin)]:.3g} Hz), "
+          f"{margin[f >= 0.2].min():.1e} from 0.2 Hz; static compliance {static:.1e} off")
+    # the Hermite curve's slope: 0.9 % off 1.5 kN above the soft pad's transition (w0'' is
+    # singular there; w0 itself within 5e-6)
+    assert static <= 0.02
+    assert err <= 0.006  # the blend's fit error (<= 0.4 %) and the filter's leak
+    assert margin[f >= 0.2].min() >= 0.0
+    assert margin.min() >= -1e-4  # measured -2.4e-5 (50 kN, at 0.09 Hz)
 
 
 # ---- item 4: load-scheduled co-simulation --------------------------------------------

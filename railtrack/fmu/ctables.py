@@ -142,6 +142,15 @@ def state_counts(sets):
     return nx, nx_all
 
 
+def me_states(sets, n_ports):
+    """``(nx, nxf)``: model-exchange states and, of them, the load filter's (``Fm``,
+    ``Fm'``). One wheel: every grid fit's states (the load-scheduled model runs them all;
+    the fixed-load model the blend's, the rest stay 0) and the filter's two; several
+    wheels: the blend's (no load-scheduled model)."""
+    nx, nx_all = state_counts(sets)
+    return (nx_all + 2, 2) if n_ports == 1 else (nx, 0)
+
+
 def legacy_states(docs, sets):
     """Model-exchange states whose value references are those of the FMU built without load
     grids (a multi-port FMU: its fixed fit's order; one wheel: all). The states beyond them
@@ -194,7 +203,8 @@ def fit_header(docs, guid2, guid3, load_fits=None):
         "models/fits: do not edit. */",
         "#ifndef RAILTRACK_FITS_H", "#define RAILTRACK_FITS_H", "",
         f"#define RT_NP {N}", f"#define RT_PORT_VRS {8 * N - 6 if N > 1 else 0}",
-        f"#define RT_NX {nx}", f"#define RT_NX0 {legacy_states(docs, sets)}",
+        f"#define RT_NX {me_states(sets, N)[0]}", f"#define RT_NXF {me_states(sets, N)[1]}",
+        f"#define RT_NX0 {legacy_states(docs, sets)}",
         f"#define RT_NX_ALL {max(nx, nx_all)}",
         f"#define RT_MAX_BLOCKS {nb}", f"#define RT_NB_ALL {max(nb_all, 2 * nb)}",
         f"#define RT_MAX_GRID {max_grid}", f"#define RT_N_FITS {len(flat)}",

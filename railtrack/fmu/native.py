@@ -25,8 +25,8 @@ from xml.sax.saxutils import escape
 from ..errors import RailtrackError
 from ..resources import scratch_dir
 from .ctables import (  # noqa: F401  (modal_blocks, pad_sets, ...: public here as before)
-    FILTER_MAX, fit_header, legacy_states, modal_blocks, n_ports, pad_sets, served_range,
-    state_counts, state_value_references)
+    FILTER_MAX, fit_header, legacy_states, me_states, modal_blocks, n_ports, pad_sets,
+    served_range, state_counts, state_value_references)
 
 __all__ = ["NATIVE2_NAME", "NATIVE3_NAME", "modal_blocks", "fit_header", "build_native",
            "model_description", "C_SOURCES", "CFLAGS", "pad_sets", "state_counts",
@@ -189,7 +189,7 @@ def model_description(version, docs, guid, source_files, load_fits=None):
     sets = pad_sets(docs, load_fits)
     nx0 = legacy_states(docs, sets)
     docs = [d for st in sets for d in st["fits"]]
-    nx = state_counts(sets)[0]
+    nx, nxf = me_states(sets, n_ports(docs))
     lo, hi = served_range(sets)
     ident = NATIVE2_NAME if version == "2.0" else NATIVE3_NAME
     desc = ("Track under one wheel (native C): UIC 60 rail on a nonhomogeneous two-layer "
@@ -198,8 +198,9 @@ def model_description(version, docs, guid, source_files, load_fits=None):
             "Valid 6-700 Hz, vertical, one wheel.")
     if n_ports(docs) == 1 and lo < hi:
         desc += (f" Any static_load from {lo:g} to {hi:g} N: the positive blend of the fits "
-                 "at the two neighbouring grid loads; load_filter_frequency > 0: "
-                 "load-scheduled co-simulation (the static curve under slow load changes).")
+                 "at the two neighbouring grid loads; load_filter_frequency > 0: the "
+                 "load-scheduled model (the static curve under slow load changes), in "
+                 "co-simulation and model exchange.")
     elif lo < hi:
         desc += (f" {n_ports(docs)} wheels: any static_load from {lo:g} to {hi:g} N, every "
                  "wheel at it: the positive blend of the MIMO fits at the two neighbouring "
@@ -232,13 +233,19 @@ def model_description(version, docs, guid, source_files, load_fits=None):
             attrs["derivative"] = str(next(r[0] for r in table if r[1] == lower + sep + port))
         rows.append((vr, name, typ, caus, var, initial, start, attrs, text))
     state_vrs, der_vrs = state_value_references(vr_state0, nx, nx0)
-    states = [(state_vrs[i], f"modal_state[{i + 1}]", "Real", "local", "continuous", "exact",
-               0.0, {}, f"modal state {i + 1} of the fit (model exchange: the states of the "
-               f"lower grid neighbour, then of the upper; 0 beyond the blend's order)")
-              for i in range(nx)]
-    ders = [(der_vrs[i], f"der(modal_state[{i + 1}])", "Real", "local", "continuous",
+    names = [f"modal_state[{i + 1}]" for i in range(nx - nxf)] + [
+        "filtered_load", "filtered_load_rate"][:nxf]
+    texts = [f"modal state {i + 1} of the fit (model exchange: the states of the lower grid "
+             "neighbour, then of the upper; 0 beyond the blend's order; "
+             "load_filter_frequency > 0: every grid fit's, increasing load)"
+             for i in range(nx - nxf)] + [
+        "load_filter_frequency > 0: the contact force through the critically damped load "
+        "filter [N] (else unused)", "its rate [N/s]"][:nxf]
+    states = [(state_vrs[i], names[i], "Real", "local", "continuous", "exact", 0.0, {},
+               texts[i]) for i in range(nx)]
+    ders = [(der_vrs[i], f"der({names[i]})", "Real", "local", "continuous",
              "calculated", None, {"derivative": state_vrs[i]},
-             f"derivative of modal state {i + 1}") for i in range(nx)]
+             f"derivative of {names[i]}") for i in range(nx)]
     rows += states[:nx0] + ders[:nx0] + states[nx0:] + ders[nx0:]
     index = {r[0]: k + 1 for k, r in enumerate(rows)}
     if version == "3.0":

@@ -320,6 +320,16 @@ int rt_select(rt_instance *m)
                m->d.filter_hz, RT_FILTER_MAX);
         return RT_ERROR;
     }
+#if RT_NXF == 0
+    if (m->me && m->d.filter_hz > 0.0) {
+        rt_log(m, RT_ERROR, "logStatusError",
+               "load_filter_frequency = %g Hz: model exchange supports only 0 (the fixed-load "
+               "model at static_load); the load-scheduled model is co-simulation only in this "
+               "build (build-fmu --model-exchange-load-filter builds it into model exchange)",
+               m->d.filter_hz);
+        return RT_ERROR;
+    }
+#endif
     for (int k = 0; k < 4; k++)
         for (int p = 0; p < RT_NP; p++)
             if (!isfinite(m->d.u[k][p])) {
@@ -850,6 +860,10 @@ void rt_derivatives(const rt_instance *m, double *dx)
         dx[i] = 0.0;
     if (!m->pad)
         return;
+#if RT_NXF == 0
+    if (m->scheduled)   /* co-simulation only: its states are not model-exchange states */
+        return;
+#endif
     for (int p = 0; p < RT_NP; p++)
         u0[p] = m->d.u[0][p] - (m->scheduled ? m->d.xf[0] : m->d.static_load);
 #if RT_NXF == 2

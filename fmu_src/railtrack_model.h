@@ -29,9 +29,9 @@
  * above it the quadratic particular solution of (D + wc)^2 e = F'' + 2 wc F' plus the
  * transient (d0' + q' s) e^{-wc s} in closed form (which cancel badly for small wc h).
  *
- * Model exchange runs the same load-scheduled model as a continuous-time parameter-varying
- * state equation: states every grid fit's modal states, then Fm and Fm' (RT_NXF = 2, one
- * wheel), x_i' = A_i x_i + B_i (F - Fm), the filter's equation above, the outputs those of
+ * Built with the load filter in model exchange (RT_NXF = 2, one wheel; else refused), model
+ * exchange runs the same load-scheduled model as a continuous-time parameter-varying state
+ * equation: states every grid fit's modal states, then Fm and Fm', x_i' = A_i x_i + B_i (F - Fm), the filter's equation above, the outputs those of
  * the co-simulation (sched_outputs). The fixed-load model uses the blend's states only (the
  * rest stay 0).
  *

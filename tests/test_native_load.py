@@ -208,17 +208,8 @@ def test_model_description_publishes_the_range(fmus, unzipped, lfits):
         f = v["load_filter_frequency"]
         assert f.valueReference == 13 and f.causality == "parameter"
         assert (float(f.start), float(f.min), float(f.max)) == (0.0, 0.0, 20.0)
-        # model exchange: every grid fit's states (the load-scheduled model), the first ones
-        # (the largest blend of two neighbours) at their value references of issue 11, then
-        # the load filter's filtered_load and filtered_load_rate
-        n_blend = max(a.order + b.order for fl in lfits.values()
-                      for a, b in zip(fl.models, fl.models[1:]))
-        n_all = max(sum(m.order for m in fl.models) for fl in lfits.values())
-        assert md.numberOfContinuousStates == n_all + 2
-        s0 = v["modal_state[1]"].valueReference
-        assert v[f"der(modal_state[{n_blend}])"].valueReference == s0 + 2 * n_blend - 1
-        assert v["filtered_load"].valueReference == s0 + 2 * n_blend + n_all - n_blend
-        assert v["der(filtered_load_rate)"].valueReference == s0 + 2 * (n_all + 2) - 1
+        assert md.numberOfContinuousStates == max(
+            a.order + b.order for fl in lfits.values() for a, b in zip(fl.models, fl.models[1:]))
         assert fmus[kind].stat().st_size <= 2e6  # issue 11: the FMU stays small (0.28 MB)
         if kind == "native3":
             assert v["time"].valueReference == 14
@@ -263,7 +254,49 @@ def test_fmpy_simulate_with_a_load_out_of_range_fails_with_the_range(fmus, kind)
     assert "ExitInitializationMode failed with status 3" in res.stderr
 
 
+def test_model_exchange_refuses_the_load_filter(unzipped, capfd):
+    md, folder = unzipped["native"]
+    m = FMU2Model(guid=md.guid, unzipDirectory=folder,
+                  modelIdentifier=md.modelExchange.modelIdentifier, instanceName="me")
+    m.instantiate(loggingOn=True)
+    m.setupExperiment(startTime=0.0)
+    m.setReal([13], [2.0])
+    m.enterInitializationMode()
+    with pytest.raises(Exception, match="status 3"):
+        m.exitInitializationMode()
+    assert "load_filter_frequency = 2 Hz: model exchange supports only 0" in "".join(
+        capfd.readouterr())
+    m.freeInstance()
+
+
 # ---- issue 23 item 2: the load-scheduled model in model exchange ----------------------
+# (FMUs built with build-fmu --model-exchange-load-filter)
+
+@pytest.fixture(scope="module")
+def me_unzipped(tmp_path_factory):
+    from fmu_driver import unzip_all
+    out = tmp_path_factory.mktemp("native_me_load")
+    return unzip_all(build_fmus(out, kinds=("native", "native3"), me_load_filter=True),
+                     tmp_path_factory)
+
+
+def test_model_exchange_load_filter_states(unzipped, me_unzipped, lfits):
+    """The model-exchange states of a build with the load filter: every grid fit's, the
+    first ones (the largest blend of two neighbours) at the value references of the default
+    build, then the filter's filtered_load and filtered_load_rate; the co-simulation
+    variables unchanged."""
+    n_blend = max(a.order + b.order for fl in lfits.values()
+                  for a, b in zip(fl.models, fl.models[1:]))
+    n_all = max(sum(m.order for m in fl.models) for fl in lfits.values())
+    for kind in ("native", "native3"):
+        md, md0 = me_unzipped[kind][0], unzipped[kind][0]
+        v = {x.name: x.valueReference for x in md.modelVariables}
+        v0 = {x.name: x.valueReference for x in md0.modelVariables}
+        assert md.numberOfContinuousStates == n_all + 2 and md0.numberOfContinuousStates == n_blend
+        assert all(v[k] == r for k, r in v0.items())  # added, never renumbered
+        s0 = v["modal_state[1]"]
+        assert v["filtered_load"] == s0 + 2 * n_blend + n_all - n_blend
+        assert v["der(filtered_load_rate)"] == s0 + 2 * (n_all + 2) - 1
 
 RAMP = ([0.0, 1.0, 9.0, 10.0], [100e3, 100e3, 30e3, 30e3])
 
@@ -301,7 +334,7 @@ def me_model(unzipped, kind, pad, load, f_c):
 
 
 @pytest.mark.parametrize("kind", ["native", "native3"])
-def test_model_exchange_ramp_under_cvode_follows_the_static_curve(unzipped, ramp_run, kind,
+def test_model_exchange_ramp_under_cvode_follows_the_static_curve(me_unzipped, ramp_run, kind,
                                                                    capsys):
     """The issue's ramp, 100 -> 30 kN over 8 s, as the contact force of the model-exchange
     FMU with load_filter_frequency = 2 Hz, integrated by CVode (fmpy's SUNDIALS binding;
@@ -310,7 +343,7 @@ def test_model_exchange_ramp_under_cvode_follows_the_static_curve(unzipped, ramp
     of ``railtrack equilibrium --load F(t)`` at 20 instants, and close to the co-simulation
     of the same model (``ramp_run``, force held over 2e-4 s steps)."""
     from fmpy.sundials import CVodeSolver
-    m, n, set_force, get_real, get_dx = me_model(unzipped, kind, "medium", 100e3, 2.0)
+    m, n, set_force, get_real, get_dx = me_model(me_unzipped, kind, "medium", 100e3, 2.0)
 
     def set_time(t):
         m.setTime(t)
@@ -381,7 +414,7 @@ def frozen_response(unzipped, pad, load, f):
 
 @pytest.mark.parametrize("pad,load", [("medium", 100e3), ("medium", 50e3), ("soft", 35010.0),
                                       ("stiff", 77777.0), ("medium", 25e3)])
-def test_model_exchange_scheduled_at_a_frozen_load(params, unzipped, pad, load):
+def test_model_exchange_scheduled_at_a_frozen_load(params, me_unzipped, pad, load):
     """At every frozen load the load-scheduled model-exchange state equation is stable, its
     filter the critically damped one at 2 Hz, its static compliance dw0/dF of the
     equilibrium (central differences of ``solve_equilibrium``), its receptance above the
@@ -389,7 +422,7 @@ def test_model_exchange_scheduled_at_a_frozen_load(params, unzipped, pad, load):
     ``i w G`` passive but for a sliver below 0.2 Hz (the Hermite slope of w0 against the
     blend's static gain, 3e-4 apart: measured -2.4e-5 of |Y| at worst)."""
     f = np.geomspace(1e-3, 2e4, 3000)
-    G, lam, (Aff, Bf) = frozen_response(unzipped, pad, load, f)
+    G, lam, (Aff, Bf) = frozen_response(me_unzipped, pad, load, f)
     wc = 2 * np.pi * 2.0
     assert lam.real.max() < 0
     assert np.allclose(Aff, [[0.0, 1.0], [-wc * wc, -2 * wc]], rtol=1e-14, atol=0)
@@ -398,7 +431,7 @@ def test_model_exchange_scheduled_at_a_frozen_load(params, unzipped, pad, load):
     dF = 1e-3 * load
     slope = (solve_equilibrium(v.law, params.EI, load + dF, w_limit=v.w_limit).w0
              - solve_equilibrium(v.law, params.EI, load - dF, w_limit=v.w_limit).w0) / (2 * dF)
-    G0 = frozen_response(unzipped, pad, load, [1e-9])[0][0]
+    G0 = frozen_response(me_unzipped, pad, load, [1e-9])[0][0]
     static = abs(G0 / slope - 1)
     band = (f >= 30.0) & (f <= 700.0)  # |H| <= 0.5 %; at 6 Hz (|H| = 10 %) 0.9 % off
     ref, _ = causal(params, pad, load, f[band])

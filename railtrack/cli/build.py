@@ -13,5 +13,6 @@ def cmd_build_fmu(args):
         from .rolling import build_bay
         return build_bay(args, emit)
     check_fmu_outputs(args.out or DEFAULT_OUT)
-    built = build_fmus(args.out or DEFAULT_OUT, args.params)
+    built = build_fmus(args.out or DEFAULT_OUT, args.params,
+                       me_load_filter=getattr(args, "model_exchange_load_filter", False))
     emit(args, {k: str(v) for k, v in built.items()}, "\n".join(map(str, built.values())))

@@ -242,6 +242,12 @@ def build_parser():
                 needs=("fmpy", "pythonfmu"))
     c.add_argument("--out", help="output folder (default fmu_build/ in a source tree, else "
                    "the user's cache folder; several wheels: its subfolder bogie_<layout>)")
+    c.add_argument("--model-exchange-load-filter", action="store_true",
+                   help="one wheel: the native FMUs' model exchange also runs the "
+                   "load-following model (load_filter_frequency > 0): every load-grid fit's "
+                   "states (about 700) and the filter's become continuous states, which a "
+                   "host's integrator carries also for the fixed-load model (default: model "
+                   "exchange has the blend's states only and refuses the filter)")
     wheels.add_wheel_options(c, wheels.build_fmu)
     _bay_options(c, "RailTrackBay.fmu, RailTrackBayNative.fmu, RailTrackBayNative3.fmu from "
                  "models/bay_fits (default folder fmu_build/discrete_<beam>)")

@@ -23,6 +23,9 @@ def build_bay(args, emit):
     from ..fmu.bay import BAY2_NAME, BAY3_NAME, BAY_PY_NAME, build_bay_fmus, bay_fmu_identity, \
         default_bay_out
     beam = _beam(args)
+    require(not getattr(args, "model_exchange_load_filter", False), "--model-exchange-load-"
+            "filter is for the continuous foundation's FMUs (the bay FMU has no load-following "
+            "model)")
     check_fmu_outputs(args.out or default_bay_out(beam),
                       [f"{n}.fmu" for n in (BAY_PY_NAME, BAY2_NAME, BAY3_NAME)], bay_fmu_identity)
     built = build_bay_fmus(args.out, args.params, beam)

@@ -296,10 +296,14 @@ def build_fmu(args, x):
     from .checks import check_fmu_outputs
     from ..fmu.build import build_fmus, default_out
     positions = x if x.size > 1 else None
+    if positions is not None and getattr(args, "model_exchange_load_filter", False):
+        raise ParameterError("--model-exchange-load-filter is for one wheel (the multi-port "
+                             "FMUs have no load-following model yet)")
     check_fmu_outputs(args.out if args.out is not None else default_out(positions))
     if positions is not None:
         fit_on_demand(args, params_of(args), x)
-    built = build_fmus(args.out, args.params, positions=positions)
+    built = build_fmus(args.out, args.params, positions=positions,
+                       me_load_filter=getattr(args, "model_exchange_load_filter", False))
     emit(args, {k: str(v) for k, v in built.items()}, "\n".join(map(str, built.values())))
 
 

@@ -222,7 +222,8 @@ def build_fmu(out=DEFAULT_OUT, params_path=None, positions=None, export=None):
     return target
 
 
-def build_fmus(out=None, params_path=None, kinds=FMU_KINDS, positions=None, export=None):
+def build_fmus(out=None, params_path=None, kinds=FMU_KINDS, positions=None, export=None,
+               me_load_filter=False):
     """Build the FMUs of ``kinds`` into ``out``; returns ``{kind: path}``.
 
     ``python``: ``RailTrack.fmu`` (PythonFMU, FMI 2.0 co-simulation); ``native``:
@@ -231,6 +232,10 @@ def build_fmus(out=None, params_path=None, kinds=FMU_KINDS, positions=None, expo
     fits (checked for staleness). ``positions`` (m) of N >= 2 wheels: multi-port FMUs
     from the stored MIMO fit of that layout (ports ``contact_force[j]``, ...).
     ``export`` selects the export layer of ``RailTrack.fmu`` (:func:`build_fmu`).
+    ``me_load_filter`` (one wheel): the native FMUs' model exchange also runs the
+    load-scheduled model (``load_filter_frequency`` > 0): every grid fit's states (about
+    700) are continuous states, which the fixed-load model leaves at 0 (a host's
+    integrator carries them: in fmpy's CVode 14 times the time of the default FMU's).
     """
     from .native import build_native
 
@@ -246,5 +251,6 @@ def build_fmus(out=None, params_path=None, kinds=FMU_KINDS, positions=None, expo
             built[kind] = build_fmu(out, params_path, positions, export)
         else:
             built[kind] = build_native(out, docs, FMU_SRC, "2.0" if kind == "native" else "3.0",
-                                       load_fits=load_fit_documents(params, positions))
+                                       load_fits=load_fit_documents(params, positions),
+                                       me_scheduled=me_load_filter)
     return {k: built[k] for k in kinds}

@@ -142,13 +142,13 @@ def state_counts(sets):
     return nx, nx_all
 
 
-def me_states(sets, n_ports):
+def me_states(sets, n_ports, scheduled=False):
     """``(nx, nxf)``: model-exchange states and, of them, the load filter's (``Fm``,
-    ``Fm'``). One wheel: every grid fit's states (the load-scheduled model runs them all;
-    the fixed-load model the blend's, the rest stay 0) and the filter's two; several
-    wheels: the blend's (no load-scheduled model)."""
+    ``Fm'``). ``scheduled`` (one wheel; ``build-fmu --model-exchange-load-filter``): every
+    grid fit's states (the load-scheduled model runs them all; the fixed-load model the
+    blend's, the rest stay 0) and the filter's two; else the blend's (as before)."""
     nx, nx_all = state_counts(sets)
-    return (nx_all + 2, 2) if n_ports == 1 else (nx, 0)
+    return (nx_all + 2, 2) if n_ports == 1 and scheduled else (nx, 0)
 
 
 def legacy_states(docs, sets):
@@ -176,10 +176,11 @@ def served_range(sets):
             min(float(s["load_max"]) for s in sets))
 
 
-def fit_header(docs, guid2, guid3, load_fits=None):
+def fit_header(docs, guid2, guid3, load_fits=None, me_scheduled=False):
     """Text of ``railtrack_fits.h`` for the fit documents ``docs`` (or, one wheel, the
     load-fits documents ``load_fits``: every grid load of every pad, :func:`pad_sets`);
-    ``guid2``/``guid3`` are the tokens the binaries check at instantiation."""
+    ``guid2``/``guid3`` are the tokens the binaries check at instantiation;
+    ``me_scheduled``: the model-exchange states of :func:`me_states`."""
     sets = pad_sets(docs, load_fits)
     flat = [d for s in sets for d in s["fits"]]
     if not flat:
@@ -203,7 +204,8 @@ def fit_header(docs, guid2, guid3, load_fits=None):
         "models/fits: do not edit. */",
         "#ifndef RAILTRACK_FITS_H", "#define RAILTRACK_FITS_H", "",
         f"#define RT_NP {N}", f"#define RT_PORT_VRS {8 * N - 6 if N > 1 else 0}",
-        f"#define RT_NX {me_states(sets, N)[0]}", f"#define RT_NXF {me_states(sets, N)[1]}",
+        f"#define RT_NX {me_states(sets, N, me_scheduled)[0]}",
+        f"#define RT_NXF {me_states(sets, N, me_scheduled)[1]}",
         f"#define RT_NX0 {legacy_states(docs, sets)}",
         f"#define RT_NX_ALL {max(nx, nx_all)}",
         f"#define RT_MAX_BLOCKS {nb}", f"#define RT_NB_ALL {max(nb_all, 2 * nb)}",

@@ -183,13 +183,13 @@ def description_head(version, ident, guid, desc, source_files,
     return head + _units_xml(version) + _log_categories() + ["  " + default_experiment_xml()]
 
 
-def model_description(version, docs, guid, source_files, load_fits=None):
+def model_description(version, docs, guid, source_files, load_fits=None, me_scheduled=False):
     """``modelDescription.xml`` text of the native FMU, FMI ``version`` "2.0" or "3.0"
-    (``load_fits``: as :func:`fit_header`)."""
+    (``load_fits``, ``me_scheduled``: as :func:`fit_header`)."""
     sets = pad_sets(docs, load_fits)
     nx0 = legacy_states(docs, sets)
     docs = [d for st in sets for d in st["fits"]]
-    nx, nxf = me_states(sets, n_ports(docs))
+    nx, nxf = me_states(sets, n_ports(docs), me_scheduled)
     lo, hi = served_range(sets)
     ident = NATIVE2_NAME if version == "2.0" else NATIVE3_NAME
     desc = ("Track under one wheel (native C): UIC 60 rail on a nonhomogeneous two-layer "
@@ -200,7 +200,8 @@ def model_description(version, docs, guid, source_files, load_fits=None):
         desc += (f" Any static_load from {lo:g} to {hi:g} N: the positive blend of the fits "
                  "at the two neighbouring grid loads; load_filter_frequency > 0: the "
                  "load-scheduled model (the static curve under slow load changes), in "
-                 "co-simulation and model exchange.")
+                 + ("co-simulation and model exchange." if me_scheduled else
+                    "co-simulation."))
     elif lo < hi:
         desc += (f" {n_ports(docs)} wheels: any static_load from {lo:g} to {hi:g} N, every "
                  "wheel at it: the positive blend of the MIMO fits at the two neighbouring "
@@ -324,7 +325,8 @@ def build_description(source_files, ident=NATIVE3_NAME):
             "  </BuildConfiguration>\n</fmiBuildDescription>\n")
 
 
-def documentation(docs, load_fits=None, version="2.0", kind="native", export="pythonfmu"):
+def documentation(docs, load_fits=None, version="2.0", kind="native", export="pythonfmu",
+                  me_scheduled=False):
     """``documentation/index.html`` of a track FMU: what it models, how it steps, the loads
     it serves and its variables; ``kind`` ``"native"`` (C, co-simulation and model
     exchange, FMI ``version``) or ``"python"`` (the PythonFMU slave, FMI 2.0
@@ -362,7 +364,10 @@ def documentation(docs, load_fits=None, version="2.0", kind="native", export="py
         title = f"RailTrack native FMU, FMI {version}: co-simulation and model exchange"
         via = " (or, FMI 2.0, fmi2SetRealInputDerivatives)"
         rates = "all rates 0 is a zero-order hold. Model exchange ignores the rate inputs."
-        scheduled = "co-simulation only, the rate inputs as above"
+        scheduled = ("co-simulation, the rate inputs as above, and model exchange (every grid "
+                     "fit's states and the filter's, filtered_load and filtered_load_rate, "
+                     "are continuous states)" if me_scheduled else
+                     "co-simulation only, the rate inputs as above")
         host = ""
     return (f"<html><head><meta charset='utf-8'><title>{escape(title)}</title></head><body>"
             f"<h1>{escape(title)}</h1>"
@@ -471,12 +476,15 @@ def pack(root, out, ident):
     return move_into_place(archive, out / f"{ident}.fmu")
 
 
-def build_native(out, docs, src_dir, version="2.0", cross=True, load_fits=None):
+def build_native(out, docs, src_dir, version="2.0", cross=True, load_fits=None,
+                 me_scheduled=False):
     """Build the native FMU for FMI ``version`` into folder ``out``; returns its path.
 
     ``docs`` are the fit documents, ``src_dir`` the folder with the C sources; ``load_fits``
     the load-fits documents of the pads (several wheels: the bogie's), which then replace
-    ``docs``: the FMU serves every load of their range (:func:`pad_sets`). The archive is
+    ``docs``: the FMU serves every load of their range (:func:`pad_sets`). ``me_scheduled``
+    (one wheel): model exchange also runs the load-scheduled model (every grid fit's states
+    are continuous states, :func:`railtrack.fmu.ctables.me_states`). The archive is
     assembled in a temporary folder and moved into place only when complete.
     """
     src_dir = Path(src_dir)
@@ -484,10 +492,11 @@ def build_native(out, docs, src_dir, version="2.0", cross=True, load_fits=None):
     sources = C_SOURCES[version]
     code = checked_sources(src_dir, sources + HEADERS, "native FMU")
     sets = pad_sets(docs, load_fits)
-    guid2, guid3 = guids(hashlib.sha256(code + repr([(
-        s["load_min"], s["load_max"], s["origins"], [
-            (d["pad"], d["static_load"], d["A"], d["B"], d["C"], d["static_deflection"],
-             d.get("static_compliance")) for d in s["fits"]]) for s in sets]).encode()))
+    data = repr([(s["load_min"], s["load_max"], s["origins"], [
+        (d["pad"], d["static_load"], d["A"], d["B"], d["C"], d["static_deflection"],
+         d.get("static_compliance")) for d in s["fits"]]) for s in sets])
+    guid2, guid3 = guids(hashlib.sha256(code + (data + ("|me_scheduled" if me_scheduled
+                                                         else "")).encode()))
     guid = guid2 if version == "2.0" else guid3
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -495,15 +504,18 @@ def build_native(out, docs, src_dir, version="2.0", cross=True, load_fits=None):
         root = Path(tmp) / ident
         srcs = root / "sources"
         stage_sources(srcs, src_dir, sources, HEADERS, version, ident)
-        (srcs / "railtrack_fits.h").write_text(fit_header(docs, guid2, guid3, load_fits))
+        (srcs / "railtrack_fits.h").write_text(fit_header(docs, guid2, guid3, load_fits,
+                                                          me_scheduled))
         (root / "modelDescription.xml").write_text(
-            model_description(version, docs, guid, sources, load_fits), encoding="utf-8")
+            model_description(version, docs, guid, sources, load_fits, me_scheduled),
+            encoding="utf-8")
         if n_ports(docs) > 1:  # a multi-port FMU names its fit (parameters, positions)
             (root / "resources" / "railtrack_fits").mkdir(parents=True)
             (root / "resources" / "railtrack_fits" / "bogie.json").write_text(
                 json.dumps(docs[0]))
         (root / "documentation").mkdir()
         (root / "documentation" / "index.html").write_text(
-            documentation(docs, load_fits, version), encoding="utf-8")
+            documentation(docs, load_fits, version, me_scheduled=me_scheduled),
+            encoding="utf-8")
         compile_binaries(root, srcs, sources, version, ident, cross)
         return pack(root, out, ident)

@@ -666,3 +666,52 @@ def test_sources_compile_clean_under_strict_warnings(fmus, tmp_path, kind, iface
                           "-fPIC", f"-I{src}", str(src / "railtrack_model.c"), str(src / iface),
                           "-o", str(tmp_path / "x.so"), "-lm"], capture_output=True, text=True)
     assert res.returncode == 0 and not res.stderr, res.stderr
+
+
+@pytest.mark.skipif(not shutil.which("valgrind"), reason="valgrind not installed (.ci/run "
+                    "installs it)")
+def test_valgrind_clean_in_model_exchange_with_the_load_filter(me_unzipped, host, tmp_path):
+    """The load-scheduled model in model exchange from a C host (tests/c_host/me_host.c:
+    states, derivatives, outputs and state variables through 200 Euler steps under a falling
+    force), under valgrind: no error, no leak; and the co-simulation life cycle of that
+    build (the C host's ``life``) too."""
+    from fmu_driver import binary, fmi_header_dir
+    from pathlib import Path
+    exe = tmp_path / "me_host"
+    subprocess.run(["cc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror",
+                    f"-I{fmi_header_dir()}", str(Path(__file__).parent / "c_host" / "me_host.c"),
+                    "-o", str(exe), "-ldl"], check=True)
+    lib, md = binary(me_unzipped, "native")
+    res = subprocess.run(["valgrind", "--error-exitcode=3", "--leak-check=full",
+                          "--errors-for-leak-kinds=definite,indirect,possible", str(exe),
+                          str(lib), md.guid, str(md.numberOfContinuousStates), "200", "1e-7"],
+                         env={}, capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0 and "me ok" in res.stdout, res.stderr[-3000:]
+    assert "ERROR SUMMARY: 0 errors" in res.stderr
+    for kind in ("native", "native3"):
+        res = run_host(host, me_unzipped, kind, "soft@55000@2", "life",
+                       tool=["valgrind", "--error-exitcode=3", "--leak-check=full",
+                             "--errors-for-leak-kinds=definite,indirect,possible"])
+        assert res.returncode == 0 and "life ok" in res.stdout, res.stderr[-3000:]
+        assert "ERROR SUMMARY: 0 errors" in res.stderr
+
+
+def test_build_fmu_cli_with_the_load_filter_in_model_exchange(tmp_path, capsys):
+    """``build-fmu --model-exchange-load-filter``: native FMUs whose model exchange takes
+    load_filter_frequency (the states of every grid fit and the filter's); refused with
+    several wheels and with the bay FMUs."""
+    from fmpy import read_model_description
+    out = tmp_path / "me"
+    assert cli_main(["build-fmu", "--model-exchange-load-filter", "--out", str(out),
+                     "--json"]) == 0
+    built = json.loads(capsys.readouterr().out)
+    md = read_model_description(built["native"])
+    names = {v.name for v in md.modelVariables}
+    assert {"filtered_load", "filtered_load_rate"} <= names
+    assert "model exchange" in md.description.split("load_filter_frequency > 0")[1]
+    for extra, needle in ((["--wheels", "2", "--spacing", "2.5"], "is for one wheel"),
+                          (["--support", "discrete"], "continuous foundation")):
+        capsys.readouterr()
+        assert cli_main(["build-fmu", "--model-exchange-load-filter", "--out",
+                         str(tmp_path / "x")] + extra) == 2
+        assert needle in capsys.readouterr().err

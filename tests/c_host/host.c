@@ -239,7 +239,7 @@ static int life3(fmu *f, const char *token, const char *pad)
     size_t size;
     fmi3Byte *bytes;
     double w1, w2, t = 0.0, bad = 1.0 / 0.0;
-    const fmi3ValueReference vr_f = 0, vr_bad = 999, vr_pad = 3;
+    const fmi3ValueReference vr_f = 0, vr_bad = 999999, vr_pad = 3;  /* bad: beyond any build's */
     const char *hard = "hard";
     fmi3Boolean ev, term, early;
     fmi3Float64 last;
@@ -277,7 +277,7 @@ static int life(fmu *f, const char *token, const char *pad)
     size_t size;
     fmi2Byte *bytes;
     double w1, w2, t = 0.0, bad = 1.0 / 0.0;
-    const fmi2ValueReference vr_f = 0, vr_bad = 999, vr_pad = 3;
+    const fmi2ValueReference vr_f = 0, vr_bad = 999999, vr_pad = 3;  /* bad: beyond any build's */
     const char *hard = "hard";
     start(f, token, pad);
     for (int i = 0; i < 100; i++, t += 1e-5)

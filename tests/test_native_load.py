@@ -708,7 +708,9 @@ def test_build_fmu_cli_with_the_load_filter_in_model_exchange(tmp_path, capsys):
     md = read_model_description(built["native"])
     names = {v.name for v in md.modelVariables}
     assert {"filtered_load", "filtered_load_rate"} <= names
-    assert "model exchange" in md.description.split("load_filter_frequency > 0")[1]
+    assert md.description.split("load_filter_frequency > 0")[1].startswith(
+        ": load-scheduled co-simulation (the static curve under slow load changes) and model "
+        "exchange.")
     for extra, needle in ((["--wheels", "2", "--spacing", "2.5"], "is for one wheel"),
                           (["--support", "discrete"], "continuous foundation")):
         capsys.readouterr()

@@ -198,10 +198,9 @@ def model_description(version, docs, guid, source_files, load_fits=None, me_sche
             "Valid 6-700 Hz, vertical, one wheel.")
     if n_ports(docs) == 1 and lo < hi:
         desc += (f" Any static_load from {lo:g} to {hi:g} N: the positive blend of the fits "
-                 "at the two neighbouring grid loads; load_filter_frequency > 0: the "
-                 "load-scheduled model (the static curve under slow load changes), in "
-                 + ("co-simulation and model exchange." if me_scheduled else
-                    "co-simulation."))
+                 "at the two neighbouring grid loads; load_filter_frequency > 0: "
+                 "load-scheduled co-simulation (the static curve under slow load changes)"
+                 + (" and model exchange." if me_scheduled else "."))
     elif lo < hi:
         desc += (f" {n_ports(docs)} wheels: any static_load from {lo:g} to {hi:g} N, every "
                  "wheel at it: the positive blend of the MIMO fits at the two neighbouring "
@@ -227,6 +226,9 @@ def model_description(version, docs, guid, source_files, load_fits=None, me_sche
             attrs["min"], attrs["max"] = repr(lo), repr(hi)
         if name == "load_filter_frequency":
             attrs["min"], attrs["max"] = "0.0", repr(FILTER_MAX)
+            if nxf:
+                text = text.replace("co-simulation (model exchange: 0 only)",
+                                    "co-simulation and model exchange")
         if version == "3.0" and name.startswith("contact_force_rate"):
             stem, sep, port = name.partition("[")
             lower = {"contact_force_rate": "contact_force", "contact_force_rate2":
@@ -237,15 +239,16 @@ def model_description(version, docs, guid, source_files, load_fits=None, me_sche
     names = [f"modal_state[{i + 1}]" for i in range(nx - nxf)] + [
         "filtered_load", "filtered_load_rate"][:nxf]
     texts = [f"modal state {i + 1} of the fit (model exchange: the states of the lower grid "
-             "neighbour, then of the upper; 0 beyond the blend's order; "
-             "load_filter_frequency > 0: every grid fit's, increasing load)"
-             for i in range(nx - nxf)] + [
+             "neighbour, then of the upper; 0 beyond the blend's order"
+             + ("; load_filter_frequency > 0: every grid fit's, increasing load)" if nxf else
+                ")") for i in range(nx - nxf)] + [
         "load_filter_frequency > 0: the contact force through the critically damped load "
         "filter [N] (else unused)", "its rate [N/s]"][:nxf]
     states = [(state_vrs[i], names[i], "Real", "local", "continuous", "exact", 0.0, {},
                texts[i]) for i in range(nx)]
     ders = [(der_vrs[i], f"der({names[i]})", "Real", "local", "continuous",
              "calculated", None, {"derivative": state_vrs[i]},
+             f"derivative of modal state {i + 1}" if i < nx - nxf else
              f"derivative of {names[i]}") for i in range(nx)]
     rows += states[:nx0] + ders[:nx0] + states[nx0:] + ders[nx0:]
     index = {r[0]: k + 1 for k, r in enumerate(rows)}

@@ -317,6 +317,25 @@ void rt_me_outputs(rt_instance *m)
     bay_outputs(m, m->d.u[0][1], m->d.u[1][1], m->d.u[0][0] - m->d.static_load);
 }
 
+void rt_get_states(rt_instance *m, double *x)
+{
+    for (int i = 0; i < RT_NX; i++)
+        x[i] = m->d.x[i];
+}
+
+void rt_set_states(rt_instance *m, const double *x)
+{
+    for (int i = 0; i < RT_NX; i++)
+        m->d.x[i] = x[i];
+}
+
+void rt_state_nominals(const rt_instance *m, double *x)
+{
+    (void)m;
+    for (int i = 0; i < RT_NX; i++)
+        x[i] = 1.0;
+}
+
 void rt_derivatives(const rt_instance *m, double *dx)
 {
     const rt_bay_fit *f = m->fit;

@@ -118,6 +118,11 @@ int rt_get_integer(rt_instance *m, unsigned vr, int *value);
 int rt_do_step(rt_instance *m, double t, double h);
 void rt_me_outputs(rt_instance *m);
 void rt_derivatives(const rt_instance *m, double *dx);
+/* the RT_NX model-exchange states (the interfaces' Get/SetContinuousStates) and their
+ * nominal magnitudes */
+void rt_get_states(rt_instance *m, double *x);
+void rt_set_states(rt_instance *m, const double *x);
+void rt_state_nominals(const rt_instance *m, double *x);
 int rt_set_state_data(rt_instance *m, const rt_data *d);
 void rt_log(rt_instance *m, int status, const char *category, const char *fmt, ...);
 int rt_serialize(const rt_data *d, unsigned char *bytes, size_t size);

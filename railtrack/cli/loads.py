@@ -1,7 +1,8 @@
-"""``simulate`` options for loads that follow the vehicle (issue 23 item 3):
+"""``simulate`` and ``compare`` options for loads that follow the vehicle (issue 23 item 3):
 ``--load-filter-frequency HZ`` (the FMU's load-following model; 0, the default, is today's
 fixed-load model) and ``--load-profile FILE.csv`` (the static wheel load along the run,
-:mod:`railtrack.timedomain.loadprofile`)."""
+:mod:`railtrack.timedomain.loadprofile`; ``compare``: against the frequency domain at its
+mean load and the equilibrium along it, :func:`railtrack.timedomain.compare.compare_random`)."""
 from ..errors import ParameterError
 
 __all__ = ["add_load_follow_options", "add_filter_option", "filter_of", "load_follow",

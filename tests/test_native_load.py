@@ -717,3 +717,32 @@ def test_build_fmu_cli_with_the_load_filter_in_model_exchange(tmp_path, capsys):
         assert cli_main(["build-fmu", "--model-exchange-load-filter", "--out",
                          str(tmp_path / "x")] + extra) == 2
         assert needle in capsys.readouterr().err
+
+
+def test_model_exchange_output_is_continuous_in_the_filtered_load(me_unzipped, lfits):
+    """The load-scheduled output ``w0(Fm) + sum_i lam_i(Fm) C_i x_i`` is continuous in the
+    filtered load: with every modal state set at random (unit size), Fm moved across a grid
+    load (where the blend passes from one interval's pair to the next) by 2 eps changes w
+    by O(eps), as it does away from a grid load."""
+    m, n, set_force, get_real, _ = me_model(me_unzipped, "native", "medium", 60e3, 2.0)
+    x = np.random.default_rng(5).normal(0.0, 1.0, n)
+
+    def w_at(Fm):
+        x[-2] = Fm
+        m.setContinuousStates((c_double * n)(*x), n)
+        set_force(Fm)
+        return get_real([1])[0]
+    grid = np.asarray(lfits["medium"].loads)
+    steps = []
+    for Fg in grid[[3, len(grid) // 2, -4]]:
+        mid = 0.5 * (Fg + grid[np.searchsorted(grid, Fg) + 1])  # not a grid load
+        steps.append([(abs(w_at(Fg + eps) - w_at(Fg - eps)),
+                       abs(w_at(mid + eps) - w_at(mid - eps))) for eps in (1e-2, 1e-5)])
+    m.terminate()
+    m.freeInstance()
+    for (across, inside), (across_small, inside_small) in steps:
+        # a jump would stay; measured: across a grid load the change falls like eps (like
+        # sqrt(eps) where the interval's blend origin is that load, a transition load:
+        # lam is linear in sqrt(F - o_j)), inside an interval like eps
+        assert across_small <= 1.5 * np.sqrt(1e-3) * across
+        assert inside_small <= 1.5e-3 * inside

@@ -275,5 +275,6 @@ def static_curve_deviation(run, params, pad, f_c, settle, n_loads=120):
                 + ("the FMU's load_filter_frequency" if f_c else "the library's choice; the "
                    "run's model has no load filter")
                 + f"), relative to w0(F̄), largest over t = {t_from:.4g} to {t_to:.4g} s (the "
-                f"filter settled: {edge:.3g} s from either end, and after --settle); w0 from railtrack.track.equilibrium at {n_loads} loads over "
-                f"{lo:.6g} to {hi:.6g} N, monotone cubic between them")}
+                f"filter settled: {edge:.3g} s from either end, and after --settle); w0 from "
+                f"railtrack.track.equilibrium at {n_loads} loads over {lo:.6g} to {hi:.6g} N, "
+                "monotone cubic between them")}

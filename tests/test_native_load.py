@@ -269,6 +269,186 @@ def test_model_exchange_refuses_the_load_filter(unzipped, capfd):
     m.freeInstance()
 
 
+# ---- issue 23 item 2: the load-scheduled model in model exchange ----------------------
+# (FMUs built with build-fmu --model-exchange-load-filter)
+
+@pytest.fixture(scope="module")
+def me_unzipped(tmp_path_factory):
+    from fmu_driver import unzip_all
+    out = tmp_path_factory.mktemp("native_me_load")
+    return unzip_all(build_fmus(out, kinds=("native", "native3"), me_load_filter=True),
+                     tmp_path_factory)
+
+
+def test_model_exchange_load_filter_states(unzipped, me_unzipped, lfits):
+    """The model-exchange states of a build with the load filter: every grid fit's, the
+    first ones (the largest blend of two neighbours) at the value references of the default
+    build, then the filter's filtered_load and filtered_load_rate; the co-simulation
+    variables unchanged."""
+    n_blend = max(a.order + b.order for fl in lfits.values()
+                  for a, b in zip(fl.models, fl.models[1:]))
+    n_all = max(sum(m.order for m in fl.models) for fl in lfits.values())
+    for kind in ("native", "native3"):
+        md, md0 = me_unzipped[kind][0], unzipped[kind][0]
+        v = {x.name: x.valueReference for x in md.modelVariables}
+        v0 = {x.name: x.valueReference for x in md0.modelVariables}
+        assert md.numberOfContinuousStates == n_all + 2 and md0.numberOfContinuousStates == n_blend
+        assert all(v[k] == r for k, r in v0.items())  # added, never renumbered
+        s0 = v["modal_state[1]"]
+        assert v["filtered_load"] == s0 + 2 * n_blend + n_all - n_blend
+        assert v["der(filtered_load_rate)"] == s0 + 2 * (n_all + 2) - 1
+
+RAMP = ([0.0, 1.0, 9.0, 10.0], [100e3, 100e3, 30e3, 30e3])
+
+
+def me_model(unzipped, kind, pad, load, f_c):
+    """An instance of the FMI 2.0 / 3.0 model-exchange interface in continuous-time mode
+    with ``load_filter_frequency = f_c``; returns ``(model, n, set_force, get_real, dx)``."""
+    from fmpy.fmi3 import FMU3Model
+    md, folder = unzipped[kind]
+    n = md.numberOfContinuousStates
+    if kind == "native":
+        m = FMU2Model(guid=md.guid, unzipDirectory=folder,
+                      modelIdentifier=md.modelExchange.modelIdentifier, instanceName="me")
+        m.instantiate()
+        m.setupExperiment(startTime=0.0)
+        m.setString([3], [pad])
+        m.setReal([4, 13], [load, f_c])
+        m.enterInitializationMode()
+        m.exitInitializationMode()
+        m.enterEventMode()
+        m.newDiscreteStates()
+        set_real, get_real, dx = m.setReal, m.getReal, m.getDerivatives
+    else:
+        m = FMU3Model(guid=md.guid, unzipDirectory=folder,
+                      modelIdentifier=md.modelExchange.modelIdentifier, instanceName="me")
+        m.instantiate()
+        m.setString([3], [pad])
+        m.setFloat64([4, 13], [load, f_c])
+        m.enterInitializationMode(startTime=0.0)
+        m.exitInitializationMode()
+        m.updateDiscreteStates()
+        set_real, get_real, dx = m.setFloat64, m.getFloat64, m.getContinuousStateDerivatives
+    m.enterContinuousTimeMode()
+    return m, n, lambda F: set_real([0], [F]), get_real, dx
+
+
+@pytest.mark.parametrize("kind", ["native", "native3"])
+def test_model_exchange_ramp_under_cvode_follows_the_static_curve(me_unzipped, ramp_run, kind,
+                                                                   capsys):
+    """The issue's ramp, 100 -> 30 kN over 8 s, as the contact force of the model-exchange
+    FMU with load_filter_frequency = 2 Hz, integrated by CVode (fmpy's SUNDIALS binding;
+    the harness sets the force of the ramp at every right-hand-side evaluation, so the
+    input is continuous, not held between output points): the rail displacement within 1 %
+    of ``railtrack equilibrium --load F(t)`` at 20 instants, and close to the co-simulation
+    of the same model (``ramp_run``, force held over 2e-4 s steps)."""
+    from fmpy.sundials import CVodeSolver
+    m, n, set_force, get_real, get_dx = me_model(me_unzipped, kind, "medium", 100e3, 2.0)
+
+    def set_time(t):
+        m.setTime(t)
+        set_force(float(np.interp(t, *RAMP)))
+    solver = CVodeSolver(nx=n, nz=0, get_x=m.getContinuousStates, set_x=m.setContinuousStates,
+                         get_dx=get_dx, get_z=m.getEventIndicators,
+                         get_nominals=m.getNominalsOfContinuousStates, set_time=set_time,
+                         input=None, startTime=0.0, maxStep=0.05, relativeTolerance=1e-6,
+                         maxNumSteps=100000)
+    h, force, w_cs = ramp_run
+    worst, gap, t = 0.0, 0.0, 0.0
+    for tk in np.linspace(0.5, 10.0, 20):
+        t = solver.step(t, tk)[2]
+        set_time(t)
+        w = get_real([1])[0]
+        worst = max(worst, abs(w / cli_w0("medium", np.interp(t, *RAMP), capsys) - 1))
+        gap = max(gap, abs(w / w_cs[int(round(t / h)) - 1] - 1))
+    del solver
+    m.terminate()
+    m.freeInstance()
+    print(f"{kind}: model exchange under CVode, ramp 100 -> 30 kN: worst {worst:.3%} off the "
+          f"static curve, {gap:.1e} off the co-simulation")
+    # measured 0.50 % (as co-simulation: near the zone transition at 33.9 kN)
+    assert worst <= 0.01, f"w(t) vs w0(F(t)): {worst:.2%} (bound 1 %)"
+    assert gap <= 3e-7  # measured 5e-8 (CVode's tolerance; the held force's midpoint values)
+
+
+def frozen_response(unzipped, pad, load, f):
+    """The load-scheduled model-exchange FMU linearised about rest at ``load`` (states and
+    input perturbed, derivatives and output read back): checks its structure (the grid fits
+    driven by F - Fm, the filter driven by F alone, idle states inert) and returns the
+    frequency response w/F at ``f`` (Hz), the active modal poles and the filter's block."""
+    m, n, set_force, get_real, get_dx = me_model(unzipped, "native", pad, load, 2.0)
+    x0 = np.zeros(n)
+    x0[-2] = load  # the filter at rest under the load
+
+    def at(x, F):
+        m.setContinuousStates((c_double * n)(*x), n)
+        set_force(F)
+        dx = (c_double * n)()
+        get_dx(dx, n)
+        return np.array(dx), get_real([1])[0]
+    A, C = np.empty((n, n)), np.empty(n)
+    for i in range(n):  # central differences: the output is nonlinear in Fm only
+        e = np.zeros(n)
+        e[i] = 1.0
+        (dp, wp), (dm, wm) = at(x0 + e, load), at(x0 - e, load)
+        A[:, i], C[i] = (dp - dm) / 2, (wp - wm) / 2
+    (dp, wp), (dm, wm) = at(x0, load + 1.0), at(x0, load - 1.0)
+    B, D = (dp - dm) / 2, (wp - wm) / 2
+    m.terminate()
+    m.freeInstance()
+    nm = n - 2
+    act = np.flatnonzero(np.abs(A[:nm, :nm]).sum(axis=0) + np.abs(B[:nm]) > 0)
+    idle = np.setdiff1d(np.arange(nm), act)
+    assert not A[idle].any() and not A[:, idle].any() and not C[idle].any() and D == 0.0
+    assert np.array_equal(A[act, nm], -B[act]) and not A[act, nm + 1].any()
+    assert not A[nm:, :nm].any()
+    Amm, Bm, Cm, Aff, Bf, Cf = A[np.ix_(act, act)], B[act], C[act], A[nm:, nm:], B[nm:], C[nm:]
+    s = 2j * np.pi * np.asarray(f)
+    det = (s - Aff[0, 0]) * (s - Aff[1, 1]) - Aff[0, 1] * Aff[1, 0]
+    Hm = ((s - Aff[1, 1]) * Bf[0] + Aff[0, 1] * Bf[1]) / det  # Fm / F
+    Hv = ((s - Aff[0, 0]) * Bf[1] + Aff[1, 0] * Bf[0]) / det  # Fm' / F
+    lam, V = np.linalg.eig(Amm)  # modal blocks: distinct poles, V well conditioned
+    alpha = ((Cm @ V) * np.linalg.solve(V, Bm)) @ (1 / (s[None, :] - lam[:, None]))
+    return alpha * (1 - Hm) + Cf[0] * Hm + Cf[1] * Hv, lam, (Aff, Bf)
+
+
+@pytest.mark.parametrize("pad,load", [("medium", 100e3), ("medium", 50e3), ("soft", 35010.0),
+                                      ("stiff", 77777.0), ("medium", 25e3)])
+def test_model_exchange_scheduled_at_a_frozen_load(params, me_unzipped, pad, load):
+    """At every frozen load the load-scheduled model-exchange state equation is stable, its
+    filter the critically damped one at 2 Hz, its static compliance dw0/dF of the
+    equilibrium (central differences of ``solve_equilibrium``), its receptance above the
+    filter the analytical causal one at that load (the blend's fit), and its mobility
+    ``i w G`` passive but for a sliver below 0.2 Hz (the Hermite slope of w0 against the
+    blend's static gain, 3e-4 apart: measured -2.4e-5 of |Y| at worst)."""
+    f = np.geomspace(1e-3, 2e4, 3000)
+    G, lam, (Aff, Bf) = frozen_response(me_unzipped, pad, load, f)
+    wc = 2 * np.pi * 2.0
+    assert lam.real.max() < 0
+    assert np.allclose(Aff, [[0.0, 1.0], [-wc * wc, -2 * wc]], rtol=1e-14, atol=0)
+    assert np.allclose(Bf, [0.0, wc * wc], rtol=1e-14, atol=0)
+    v = params.variant(pad)
+    dF = 1e-3 * load
+    slope = (solve_equilibrium(v.law, params.EI, load + dF, w_limit=v.w_limit).w0
+             - solve_equilibrium(v.law, params.EI, load - dF, w_limit=v.w_limit).w0) / (2 * dF)
+    G0 = frozen_response(me_unzipped, pad, load, [1e-9])[0][0]
+    static = abs(G0 / slope - 1)
+    band = (f >= 30.0) & (f <= 700.0)  # |H| <= 0.5 %; at 6 Hz (|H| = 10 %) 0.9 % off
+    ref, _ = causal(params, pad, load, f[band])
+    err = np.max(np.abs(G[band] - ref)) / np.max(np.abs(ref))
+    Y = 2j * np.pi * f * G
+    margin = Y.real / np.abs(Y)
+    print(f"{pad} {load:g} N frozen: receptance 30-700 Hz {err:.2%} off the causal one; "
+          f"passivity margin {margin.min():.1e} (at {f[np.argmin(margin)]:.3g} Hz), "
+          f"{margin[f >= 0.2].min():.1e} from 0.2 Hz; static compliance {static:.1e} off")
+    # the Hermite curve's slope: 0.9 % off 1.5 kN above the soft pad's transition (w0'' is
+    # singular there; w0 itself within 5e-6)
+    assert static <= 0.02
+    assert err <= 0.006  # the blend's fit error (<= 0.4 %) and the filter's leak
+    assert margin[f >= 0.2].min() >= 0.0
+    assert margin.min() >= -1e-4  # measured -2.4e-5 (50 kN, at 0.09 Hz)
+
+
 # ---- item 4: load-scheduled co-simulation --------------------------------------------
 
 def ramp(h, T=10.0, t0=1.0, t1=9.0, F0=100e3, F1=30e3):
@@ -486,3 +666,83 @@ def test_sources_compile_clean_under_strict_warnings(fmus, tmp_path, kind, iface
                           "-fPIC", f"-I{src}", str(src / "railtrack_model.c"), str(src / iface),
                           "-o", str(tmp_path / "x.so"), "-lm"], capture_output=True, text=True)
     assert res.returncode == 0 and not res.stderr, res.stderr
+
+
+@pytest.mark.skipif(not shutil.which("valgrind"), reason="valgrind not installed (.ci/run "
+                    "installs it)")
+def test_valgrind_clean_in_model_exchange_with_the_load_filter(me_unzipped, host, tmp_path):
+    """The load-scheduled model in model exchange from a C host (tests/c_host/me_host.c:
+    states, derivatives, outputs and state variables through 200 Euler steps under a falling
+    force), under valgrind: no error, no leak; and the co-simulation life cycle of that
+    build (the C host's ``life``) too."""
+    from fmu_driver import binary, fmi_header_dir
+    from pathlib import Path
+    exe = tmp_path / "me_host"
+    subprocess.run(["cc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror",
+                    f"-I{fmi_header_dir()}", str(Path(__file__).parent / "c_host" / "me_host.c"),
+                    "-o", str(exe), "-ldl"], check=True)
+    lib, md = binary(me_unzipped, "native")
+    res = subprocess.run(["valgrind", "--error-exitcode=3", "--leak-check=full",
+                          "--errors-for-leak-kinds=definite,indirect,possible", str(exe),
+                          str(lib), md.guid, str(md.numberOfContinuousStates), "200", "1e-7"],
+                         env={}, capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0 and "me ok" in res.stdout, res.stderr[-3000:]
+    assert "ERROR SUMMARY: 0 errors" in res.stderr
+    for kind in ("native", "native3"):
+        res = run_host(host, me_unzipped, kind, "soft@55000@2", "life",
+                       tool=["valgrind", "--error-exitcode=3", "--leak-check=full",
+                             "--errors-for-leak-kinds=definite,indirect,possible"])
+        assert res.returncode == 0 and "life ok" in res.stdout, res.stderr[-3000:]
+        assert "ERROR SUMMARY: 0 errors" in res.stderr
+
+
+def test_build_fmu_cli_with_the_load_filter_in_model_exchange(tmp_path, capsys):
+    """``build-fmu --model-exchange-load-filter``: native FMUs whose model exchange takes
+    load_filter_frequency (the states of every grid fit and the filter's); refused with
+    several wheels and with the bay FMUs."""
+    from fmpy import read_model_description
+    out = tmp_path / "me"
+    assert cli_main(["build-fmu", "--model-exchange-load-filter", "--out", str(out),
+                     "--json"]) == 0
+    built = json.loads(capsys.readouterr().out)
+    md = read_model_description(built["native"])
+    names = {v.name for v in md.modelVariables}
+    assert {"filtered_load", "filtered_load_rate"} <= names
+    assert md.description.split("load_filter_frequency > 0")[1].startswith(
+        ": load-scheduled co-simulation (the static curve under slow load changes) and model "
+        "exchange.")
+    for extra, needle in ((["--wheels", "2", "--spacing", "2.5"], "is for one wheel"),
+                          (["--support", "discrete"], "continuous foundation")):
+        capsys.readouterr()
+        assert cli_main(["build-fmu", "--model-exchange-load-filter", "--out",
+                         str(tmp_path / "x")] + extra) == 2
+        assert needle in capsys.readouterr().err
+
+
+def test_model_exchange_output_is_continuous_in_the_filtered_load(me_unzipped, lfits):
+    """The load-scheduled output ``w0(Fm) + sum_i lam_i(Fm) C_i x_i`` is continuous in the
+    filtered load: with every modal state set at random (unit size), Fm moved across a grid
+    load (where the blend passes from one interval's pair to the next) by 2 eps changes w
+    by O(eps), as it does away from a grid load."""
+    m, n, set_force, get_real, _ = me_model(me_unzipped, "native", "medium", 60e3, 2.0)
+    x = np.random.default_rng(5).normal(0.0, 1.0, n)
+
+    def w_at(Fm):
+        x[-2] = Fm
+        m.setContinuousStates((c_double * n)(*x), n)
+        set_force(Fm)
+        return get_real([1])[0]
+    grid = np.asarray(lfits["medium"].loads)
+    steps = []
+    for Fg in grid[[3, len(grid) // 2, -4]]:
+        mid = 0.5 * (Fg + grid[np.searchsorted(grid, Fg) + 1])  # not a grid load
+        steps.append([(abs(w_at(Fg + eps) - w_at(Fg - eps)),
+                       abs(w_at(mid + eps) - w_at(mid - eps))) for eps in (1e-2, 1e-5)])
+    m.terminate()
+    m.freeInstance()
+    for (across, inside), (across_small, inside_small) in steps:
+        # a jump would stay; measured: across a grid load the change falls like eps (like
+        # sqrt(eps) where the interval's blend origin is that load, a transition load:
+        # lam is linear in sqrt(F - o_j)), inside an interval like eps
+        assert across_small <= 1.5 * np.sqrt(1e-3) * across
+        assert inside_small <= 1.5e-3 * inside

@@ -23,6 +23,9 @@ def build_bay(args, emit):
     from ..fmu.bay import BAY2_NAME, BAY3_NAME, BAY_PY_NAME, build_bay_fmus, bay_fmu_identity, \
         default_bay_out
     beam = _beam(args)
+    require(not getattr(args, "model_exchange_load_filter", False), "--model-exchange-load-"
+            "filter is for the continuous foundation's FMUs (the bay FMU has no load-following "
+            "model)")
     check_fmu_outputs(args.out or default_bay_out(beam),
                       [f"{n}.fmu" for n in (BAY_PY_NAME, BAY2_NAME, BAY3_NAME)], bay_fmu_identity)
     built = build_bay_fmus(args.out, args.params, beam)
@@ -40,6 +43,9 @@ def _setup(args):
                              f"set's load {p.load:g} N only (--support discrete)")
     require(not getattr(args, "in_process", False), "--in-process is not available with "
             "--support discrete (the rolling track is the bay FMU)")
+    require(not getattr(args, "load_profile", None) and not getattr(
+        args, "load_filter_frequency", None), "--load-profile and --load-filter-frequency "
+        "are for the continuous foundation (the bay FMU has no load-following model)")
     require(getattr(args, "bay_position", 0.0) in (None, 0.0), "--bay-position: a rolling "
             "wheel starts above a sleeper; its position is V t")
     speed = speed_of(args, p)

@@ -203,7 +203,7 @@ def moving_static_load(params, pad, speeds, beam="timoshenko", damping="causal",
         raise ParameterError(f"n_xi must be a multiple of n_nodes ({n_nodes}), got {n_xi}")
     d = params.d
     rail = RailBeam.of(params, beam)
-    ms, rho_I = params.sleeper_mass / 2, params.m * params.I / params.A
+    ms = params.sleeper_mass / 2  # the rail's rotary inertia is the beam's (0: Euler–Bernoulli)
     pd, bd = params.layer_damping(pad)
     r, W, PS, Z, R, KP, KB, ku, w0 = _histories(params, pad, load, beam, law, n_xi,
                                                 n_nodes, n_bays // 2)
@@ -212,7 +212,7 @@ def moving_static_load(params, pad, speeds, beam="timoshenko", damping="causal",
     taper = np.sin(0.5 * np.pi * np.clip((n_bays // 2 * d - np.abs(r)) / (3 * d), 0, 1))**2
     # inertia forces of the quasi-static field per V²: −m ∂²W/∂t² = −m V² ∂²W/∂r²
     accel = -params.m * d / n_nodes * np.stack([_second_difference(v, h) for v in W])
-    accel_rot = -rho_I * d / n_nodes * np.stack([_second_difference(v, h) for v in PS])
+    accel_rot = -rail.rho_I * d / n_nodes * np.stack([_second_difference(v, h) for v in PS])
     accel_z = -ms * _second_difference(Z, h)
     P = n_nodes
     c = np.array([0, 2 * P])

@@ -41,6 +41,7 @@ _API = {
     **dict.fromkeys(("DiscreteReceptance", "discrete_receptance", "discrete_receptance_matrix",
                      "pinned_pinned_frequency"), "frequency.discrete"),
     **dict.fromkeys(("DecayRate", "track_decay_rate"), "frequency.decay"),
+    **dict.fromkeys(("MovingStaticLoad", "moving_static_load"), "frequency.moving_load"),
 }
 
 
@@ -72,4 +73,5 @@ __all__ = [
     "DiscreteEquilibrium", "discrete_equilibrium",
     "DiscreteReceptance", "discrete_receptance", "discrete_receptance_matrix",
     "pinned_pinned_frequency", "DecayRate", "track_decay_rate",
+    "MovingStaticLoad", "moving_static_load",
 ]

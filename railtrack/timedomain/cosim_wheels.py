@@ -186,7 +186,9 @@ def _solve_end(mp, pq, Q, C_c, guess, active):
         J = np.eye(2 * N)
         g = np.zeros((2 * N, 2 * N))  # ∂(law)/∂(δ, δ̇)
         g[np.arange(N), np.arange(N)] = 1.5 * C_c * ds
-        g[N + np.arange(N), np.arange(N)] = 0.75 * C_c * dd / np.maximum(ds, 1e-300)
+        with np.errstate(over="ignore"):  # δ → 0 while active: ∞, Newton fails and the
+            # caller reports the known limit (a wheel leaving the rail), not a warning
+            g[N + np.arange(N), np.arange(N)] = 0.75 * C_c * dd / np.maximum(ds, 1e-300)
         g[N + np.arange(N), N + np.arange(N)] = 1.5 * C_c * ds
         J = J - g @ mp.L1
         R, J = R[idx], J[np.ix_(idx, idx)]

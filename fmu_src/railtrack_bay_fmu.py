@@ -115,8 +115,8 @@ class _Bay:
 
     def moving_static(self, x, v):
         """``(δ, dδ/dξ)`` of the moving static load at position ``x`` (m), speed ``v``
-        (m/s): as the C model's ``moving_static`` (Catmull-Rom in v, even at 0, held beyond
-        the table; backwards mirrors the bay)."""
+        (m/s): as the C model's ``moving_static`` (Catmull-Rom in v through 0 with
+        c(−V) = conj c(V), held beyond the table; backwards mirrors the bay)."""
         xi, sign = (x / self.bay) % 1.0, 1.0
         if v < 0:
             v, xi, sign = -v, (1.0 - xi if xi > 0 else 0.0), -1.0
@@ -124,7 +124,7 @@ class _Bay:
         s = v / self.ms_dv
         j = int(s) if s < n - 2 else n - 2
         t = min(s - j, 1.0)
-        p0 = c[j - 1] if j > 0 else c[1]
+        p0 = c[j - 1] if j > 0 else np.conj(c[1])  # c(−V) = conj c(V)
         p1, p2 = c[j], c[j + 1]
         p3 = c[j + 2] if j + 2 < n else 2.0 * p2 - p1
         ck = 0.5 * (2.0 * p1 + t * ((p2 - p0) + t * ((2.0 * p0 - 5.0 * p1 + 4.0 * p2 - p3)

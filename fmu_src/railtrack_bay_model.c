@@ -78,8 +78,9 @@ static int bay_weights(const rt_bay_fit *f, double xi, double *lam, double *dlam
 }
 
 /* the moving static load delta(xi; v) (m) and d delta/d xi (docs/model.md 12.4): its
- * Fourier series over the bay, the coefficients Catmull-Rom in v over the table (even in
- * v at 0, held beyond the last speed); moving backwards mirrors the bay, xi -> 1 - xi */
+ * Fourier series over the bay, the coefficients Catmull-Rom in v over the table (through
+ * v = 0 with c(-v) = conj c(v), held beyond the last speed); moving backwards mirrors the
+ * bay, xi -> 1 - xi */
 static double moving_static(const rt_bay_fit *f, double xi, double v, double *dxi)
 {
     const double pi = acos(-1.0);
@@ -100,7 +101,9 @@ static double moving_static(const rt_bay_fit *f, double xi, double v, double *dx
         double c[2];
         for (int p = 0; p < 2; p++) {
             const double p1 = f->ms_c[j][k][p], p2 = f->ms_c[j + 1][k][p];
-            const double p0 = j > 0 ? f->ms_c[j - 1][k][p] : f->ms_c[1][k][p];
+            /* c(-V) = conj c(V): the real part even, the imaginary part odd */
+            const double p0 = j > 0 ? f->ms_c[j - 1][k][p]
+                                    : (p == 0 ? 1.0 : -1.0) * f->ms_c[1][k][p];
             const double p3 = j + 2 < n ? f->ms_c[j + 2][k][p] : 2.0 * p2 - p1;
             c[p] = 0.5 * (2.0 * p1 + t * ((p2 - p0) + t * ((2.0 * p0 - 5.0 * p1 + 4.0 * p2 - p3)
                                                            + t * (3.0 * (p1 - p2) + p3 - p0))));

@@ -191,22 +191,28 @@ def test_velocity_is_the_rate_of_the_displacement_while_rolling(unzipped):
 
 # ---- the moving static load's table in the FMUs -------------------------------------------
 
-# δ(ξ; V) = Σ_k Re(a_k V² e^{2πikξ}): quadratic in V, which the FMUs' Catmull–Rom over the
-# table (central slopes, even at V = 0) reproduces exactly below the last interval
+# c_k(V) = Re(a_k) V² + i Im(a_k) V (1 m/s): the real parts even and quadratic, the
+# imaginary parts odd and linear in V, as c_k(−V) = conj c_k(V) has them; the FMUs'
+# Catmull–Rom (central slopes, through V = 0) reproduces both exactly below the last interval
 A_MS = np.array([3e-9, 2e-9 - 1e-9j, -4e-10 + 7e-10j, 1e-10j, 0, 0, 0, 0, 5e-11])
 
 
+def _coefficients(V):
+    return A_MS.real * V * V + 1j * A_MS.imag * V
+
+
 def _quadratic_table():
-    V2 = np.asarray(MOVING_SPEEDS)[:, None] ** 2
-    c = A_MS[None, :] * V2
+    c = np.array([_coefficients(V) for V in MOVING_SPEEDS])
     return {"speeds": list(MOVING_SPEEDS), "re": c.real.tolist(), "im": c.imag.tolist()}
 
 
 def _delta(x, V):
+    """δ of the table's law at positions ``x`` (m), speed ``V`` (m/s): c(|V|) summed over
+    the mirrored bay when backwards."""
     xi = (x / bayref.BAY) % 1.0
     if V < 0:
         xi = np.where(xi > 0, 1.0 - xi, 0.0)
-    return np.real(np.exp(2j * np.pi * np.outer(xi, np.arange(A_MS.size))) @ A_MS) * V * V
+    return np.real(np.exp(2j * np.pi * np.outer(xi, np.arange(A_MS.size))) @ _coefficients(abs(V)))
 
 
 @pytest.fixture(scope="module")
@@ -223,8 +229,8 @@ def test_rolled_at_constant_force_the_fmu_adds_the_moving_static_load(fits, movi
                                                                       kmh, tmp_path):
     """Under F = Q the state stays at rest, so the rail under the wheel is exactly
     ``w0(ξ) + δ(ξ; V)``: the table's series, interpolated between its speeds (150 km/h lies
-    between 140 and 160, 13 km/h in the first interval), mirrored over the bay when the
-    wheel moves backwards. Measured: round-off (≤ 2.2e-19 m, 1.6e-16 of w)."""
+    between 140 and 160, 13 km/h in the first interval, where the odd imaginary parts need
+    ``c(−V) = conj c(V)``), mirrored over the bay when the wheel moves backwards. Measured: round-off (≤ 2.2e-19 m, 1.6e-16 of w)."""
     md, folder = read_model_description(str(moving_fmus[kind])), extract(
         str(moving_fmus[kind]), str(tmp_path / kind))
     trk = Bay({kind: (md, folder)}, kind)

@@ -76,13 +76,15 @@ def moving_static_table(params, doc, damping="causal"):
     """The moving static load ``δ(ξ; V)`` (:mod:`railtrack.frequency.moving_load`) of a
     bay-fit document's pad, beam and load, as the bay FMUs carry it: ``speeds`` (m/s,
     :data:`MOVING_SPEEDS`), ``re``/``im`` (m, shape (n_speeds, :data:`MOVING_HARMONICS`)):
-    ``δ = c_0 + Σ_k Re(c_k e^{2πikξ})`` at each speed (c at V = 0 is 0). ``damping`` the
-    layers' law of the fits (``causal``; ``viscous`` for a viscous family)."""
+    ``δ = c_0 + Σ_k Re(c_k e^{2πikξ})`` at each speed (c at V = 0 is 0; backwards
+    ``c_k(−V) = conj c_k(V)``, the bay mirrored). ``damping`` the layers' law of the fits
+    (``causal``; ``viscous`` for a viscous family); the support law the document's."""
     from ..frequency.moving_load import moving_static_load
-    key = (repr(params), doc["pad"], doc["beam"], damping, float(doc["static_load"]))
+    law = doc.get("law", "bilinear")
+    key = (repr(params), doc["pad"], doc["beam"], law, damping, float(doc["static_load"]))
     if key not in _MOVING_MEMO:
         ms = moving_static_load(params, doc["pad"], MOVING_SPEEDS[1:], beam=doc["beam"],
-                                damping=damping, load=float(doc["static_load"]))
+                                damping=damping, load=float(doc["static_load"]), law=law)
         c = np.vstack([np.zeros(MOVING_HARMONICS), ms.harmonics(range(MOVING_HARMONICS))])
         _MOVING_MEMO[key] = {"speeds": list(MOVING_SPEEDS), "re": c.real.tolist(),
                              "im": c.imag.tolist(), "damping": damping,

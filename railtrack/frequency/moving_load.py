@@ -201,8 +201,13 @@ def moving_static_load(params, pad, speeds, beam="timoshenko", damping="causal",
     load = params.load if load is None else number("load", load, "N")
     if n_xi % n_nodes:
         raise ParameterError(f"n_xi must be a multiple of n_nodes ({n_nodes}), got {n_xi}")
+    if 2 * n_harm >= n_xi:  # the histories' spectra alias beyond the n_xi/2-th harmonic
+        raise ParameterError(f"n_harm must be < n_xi/2 = {n_xi // 2} (the statics sample "
+                             f"{n_xi} positions per bay), got {n_harm}")
     d = params.d
-    rail = RailBeam.of(params, beam)
+    # lossless, as the statics: the rail's hysteretic loss on the moving field would need
+    # its own forcing term, −(K_rail(ω) − K_rail(0)) W (docs/model.md 12)
+    rail = RailBeam.of(params, beam, eta=0.0)
     ms = params.sleeper_mass / 2  # the rail's rotary inertia is the beam's (0: Euler–Bernoulli)
     pd, bd = params.layer_damping(pad)
     r, W, PS, Z, R, KP, KB, ku, w0 = _histories(params, pad, load, beam, law, n_xi,

@@ -242,19 +242,23 @@ def test_rolled_at_constant_force_the_fmu_adds_the_moving_static_load(fits, movi
     assert np.abs(w - want).max() < 1e-15 * want.max()
 
 
-def test_velocity_includes_the_moving_static_loads_convection(moving_fmus, tmp_path):
+@pytest.mark.parametrize("V", [40.0, -40.0])
+def test_velocity_includes_the_moving_static_loads_convection(moving_fmus, tmp_path, V):
     """``rail_velocity`` integrated over a run at constant force and speed gives the change
-    of ``w0 + δ`` (the convection (V/d) dδ/dξ). Measured 1.7e-5 of the change (the
-    trapezoid over the blend's kinks); with the sign of dδ/dξ flipped 0.41."""
+    of ``w0 + δ`` (the convection (V/d) dδ/dξ), forwards and backwards (the mirrored bay:
+    dδ/dξ changes sign). Measured 1.7e-5 of the change both ways (the trapezoid over the blend's
+    kinks); with the sign of dδ/dξ flipped 0.41; backwards, with the mirror's sign of
+    dδ/dξ dropped (the backwards run), 0.41 too."""
     md, folder = read_model_description(str(moving_fmus["native"])), extract(
         str(moving_fmus["native"]), str(tmp_path / "n"))
     trk = Bay({"native": (md, folder)}, "native")
-    V, h, n = 40.0, 1e-6, 20000
+    h, n = 1e-6, 20000
     out = np.array([trk.step(h, Q, position=V * k * h, speed=V) for k in range(n)])
     trk.close()
     w, v = out.T
     integral = np.cumsum(0.5 * h * (v[1:] + v[:-1]))
-    assert np.abs(integral - (w[1:] - w[0])).max() < 1e-4 * np.abs(w - w[0]).max()
+    err = np.abs(integral - (w[1:] - w[0])).max() / np.abs(w - w[0]).max()
+    assert err < 1e-4, (V, err)
 
 
 def test_variables_keep_the_one_wheel_names_and_references(unzipped):

@@ -212,7 +212,8 @@ def _delta(x, V):
     xi = (x / bayref.BAY) % 1.0
     if V < 0:
         xi = np.where(xi > 0, 1.0 - xi, 0.0)
-    return np.real(np.exp(2j * np.pi * np.outer(xi, np.arange(A_MS.size))) @ _coefficients(abs(V)))
+    Vc = min(abs(V), MOVING_SPEEDS[-1])  # held beyond the table
+    return np.real(np.exp(2j * np.pi * np.outer(xi, np.arange(A_MS.size))) @ _coefficients(Vc))
 
 
 @pytest.fixture(scope="module")
@@ -224,13 +225,15 @@ def moving_fmus(fits, tmp_path_factory):
 
 
 @pytest.mark.parametrize("kind", ["native", "python"])
-@pytest.mark.parametrize("kmh", [150.0, -150.0, 13.0])
+@pytest.mark.parametrize("kmh", [150.0, -150.0, 13.0, 400.0, -400.0])
 def test_rolled_at_constant_force_the_fmu_adds_the_moving_static_load(fits, moving_fmus, kind,
                                                                       kmh, tmp_path):
     """Under F = Q the state stays at rest, so the rail under the wheel is exactly
     ``w0(ξ) + δ(ξ; V)``: the table's series, interpolated between its speeds (150 km/h lies
     between 140 and 160, 13 km/h in the first interval, where the odd imaginary parts need
-    ``c(−V) = conj c(V)``), mirrored over the bay when the wheel moves backwards. Measured: round-off (≤ 2.2e-19 m, 1.6e-16 of w)."""
+    ``c(−V) = conj c(V)``), mirrored over the bay when the wheel moves backwards, held at
+    the last speed beyond 300 km/h. Measured: round-off (≤ 2.2e-19 m, 1.6e-16 of w); with
+    the hold dropped (the cubic extrapolated) both kinds are 7.3e-7 m off at ±400 km/h."""
     md, folder = read_model_description(str(moving_fmus[kind])), extract(
         str(moving_fmus[kind]), str(tmp_path / kind))
     trk = Bay({kind: (md, folder)}, kind)

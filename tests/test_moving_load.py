@@ -68,6 +68,46 @@ def test_on_uniform_supports_it_is_the_moving_green_function(params, monkeypatch
         assert err < 0.08, (V, np.abs(ours), np.abs(ref), err)
 
 
+def test_on_uniform_supports_with_the_causal_law(params, monkeypatch):
+    """The same against the moving Green's function with the fits' causal layer law (the
+    law of the FMUs' tables; the viscous one above is the FE track's): the generalised
+    Maxwell factor ``g0 + Σ g iωτ/(1 + iωτ)`` evaluated here from the parameter set's
+    coefficients, Hermitian in ω. Measured |railtrack − reference| / max|reference|:
+    80 km/h 2.2e-2, 160 km/h 4.9e-2 (the 3V/d line 1.031 against 0.965 µm; 0.981 with a
+    ring of 48 bays: the ring's size)."""
+    import railtrack.track.discrete_equilibrium as de
+    import railtrack.track.supports as su
+    from moving_wheel_floquet import moving_receptance
+    from test_moving_wheel_reference import BALLAST, D, MS, PAD as PAD_LAW, Q, RAIL
+
+    def linear(variant, law="bilinear"):
+        far = 1.0  # m: no support reaches it
+        return su.SupportLaw(dataclasses.replace(variant.pad_fit.law, u_transition=far),
+                             dataclasses.replace(variant.ballast_fit.law, u_transition=far),
+                             law, variant.pad_curve, variant.params.ballast)
+    monkeypatch.setattr(de, "support_law", linear)
+    pd, bd = params.layer_damping(PAD)
+    cp, cb = pd.causal.to_dict(), bd.causal.to_dict()
+
+    def maxwell(c, nu):
+        a = np.abs(nu)[..., None] * np.asarray(c["tau"])
+        f = c["g0"] + (np.asarray(c["g"]) * 1j * a / (1 + 1j * a)).sum(-1)
+        return np.where(nu < 0, np.conj(f), f)
+
+    def support(nu):
+        p, b = PAD_LAW[0] * maxwell(cp, nu), BALLAST[0] * maxwell(cb, nu)
+        return p * (b - MS * nu**2) / (p + b - MS * nu**2)
+    speeds = np.array([80.0, 160.0]) / 3.6
+    m = moving_static_load(params, PAD, speeds, BEAM, damping="causal")
+    for V, ours in zip(speeds, m.harmonics([1, 2, 3])):
+        ref = 2 * Q * (moving_receptance(0.0, [1, 2, 3], RAIL, D, support, V,
+                                         kmax=200.0, dk=0.05)
+                       - moving_receptance(0.0, [1, 2, 3], RAIL, D, support, 0.3,
+                                           kmax=200.0, dk=0.05))
+        err = np.abs(ours - ref).max() / np.abs(ref).max()
+        assert err < 0.12, (V, np.abs(ours), np.abs(ref), err)
+
+
 def _fe(params, speed):
     v = params.variant(PAD)
     pad, bal = v.pad_fit.law, v.ballast_fit.law

@@ -191,22 +191,29 @@ def test_velocity_is_the_rate_of_the_displacement_while_rolling(unzipped):
 
 # ---- the moving static load's table in the FMUs -------------------------------------------
 
-# δ(ξ; V) = Σ_k Re(a_k V² e^{2πikξ}): quadratic in V, which the FMUs' Catmull–Rom over the
-# table (central slopes, even at V = 0) reproduces exactly below the last interval
+# c_k(V) = Re(a_k) V² + i Im(a_k) V (1 m/s): the real parts even and quadratic, the
+# imaginary parts odd and linear in V, as c_k(−V) = conj c_k(V) has them; the FMUs'
+# Catmull–Rom (central slopes, through V = 0) reproduces both exactly below the last interval
 A_MS = np.array([3e-9, 2e-9 - 1e-9j, -4e-10 + 7e-10j, 1e-10j, 0, 0, 0, 0, 5e-11])
 
 
+def _coefficients(V):
+    return A_MS.real * V * V + 1j * A_MS.imag * V
+
+
 def _quadratic_table():
-    V2 = np.asarray(MOVING_SPEEDS)[:, None] ** 2
-    c = A_MS[None, :] * V2
+    c = np.array([_coefficients(V) for V in MOVING_SPEEDS])
     return {"speeds": list(MOVING_SPEEDS), "re": c.real.tolist(), "im": c.imag.tolist()}
 
 
 def _delta(x, V):
+    """δ of the table's law at positions ``x`` (m), speed ``V`` (m/s): c(|V|) summed over
+    the mirrored bay when backwards."""
     xi = (x / bayref.BAY) % 1.0
     if V < 0:
         xi = np.where(xi > 0, 1.0 - xi, 0.0)
-    return np.real(np.exp(2j * np.pi * np.outer(xi, np.arange(A_MS.size))) @ A_MS) * V * V
+    Vc = min(abs(V), MOVING_SPEEDS[-1])  # held beyond the table
+    return np.real(np.exp(2j * np.pi * np.outer(xi, np.arange(A_MS.size))) @ _coefficients(Vc))
 
 
 @pytest.fixture(scope="module")
@@ -218,13 +225,15 @@ def moving_fmus(fits, tmp_path_factory):
 
 
 @pytest.mark.parametrize("kind", ["native", "python"])
-@pytest.mark.parametrize("kmh", [150.0, -150.0, 13.0])
+@pytest.mark.parametrize("kmh", [150.0, -150.0, 13.0, 400.0, -400.0])
 def test_rolled_at_constant_force_the_fmu_adds_the_moving_static_load(fits, moving_fmus, kind,
                                                                       kmh, tmp_path):
     """Under F = Q the state stays at rest, so the rail under the wheel is exactly
     ``w0(ξ) + δ(ξ; V)``: the table's series, interpolated between its speeds (150 km/h lies
-    between 140 and 160, 13 km/h in the first interval), mirrored over the bay when the
-    wheel moves backwards. Measured: round-off (≤ 2.2e-19 m, 1.6e-16 of w)."""
+    between 140 and 160, 13 km/h in the first interval, where the odd imaginary parts need
+    ``c(−V) = conj c(V)``), mirrored over the bay when the wheel moves backwards, held at
+    the last speed beyond 300 km/h. Measured: round-off (≤ 2.2e-19 m, 1.6e-16 of w); with
+    the hold dropped (the cubic extrapolated) both kinds are 7.3e-7 m off at ±400 km/h."""
     md, folder = read_model_description(str(moving_fmus[kind])), extract(
         str(moving_fmus[kind]), str(tmp_path / kind))
     trk = Bay({kind: (md, folder)}, kind)
@@ -236,19 +245,23 @@ def test_rolled_at_constant_force_the_fmu_adds_the_moving_static_load(fits, movi
     assert np.abs(w - want).max() < 1e-15 * want.max()
 
 
-def test_velocity_includes_the_moving_static_loads_convection(moving_fmus, tmp_path):
+@pytest.mark.parametrize("V", [40.0, -40.0])
+def test_velocity_includes_the_moving_static_loads_convection(moving_fmus, tmp_path, V):
     """``rail_velocity`` integrated over a run at constant force and speed gives the change
-    of ``w0 + δ`` (the convection (V/d) dδ/dξ). Measured 1.7e-5 of the change (the
-    trapezoid over the blend's kinks); with the sign of dδ/dξ flipped 0.41."""
+    of ``w0 + δ`` (the convection (V/d) dδ/dξ), forwards and backwards (the mirrored bay:
+    dδ/dξ changes sign). Measured 1.7e-5 of the change both ways (the trapezoid over the blend's
+    kinks); with the sign of dδ/dξ flipped 0.41; backwards, with the mirror's sign of
+    dδ/dξ dropped (the backwards run), 0.41 too."""
     md, folder = read_model_description(str(moving_fmus["native"])), extract(
         str(moving_fmus["native"]), str(tmp_path / "n"))
     trk = Bay({"native": (md, folder)}, "native")
-    V, h, n = 40.0, 1e-6, 20000
+    h, n = 1e-6, 20000
     out = np.array([trk.step(h, Q, position=V * k * h, speed=V) for k in range(n)])
     trk.close()
     w, v = out.T
     integral = np.cumsum(0.5 * h * (v[1:] + v[:-1]))
-    assert np.abs(integral - (w[1:] - w[0])).max() < 1e-4 * np.abs(w - w[0]).max()
+    err = np.abs(integral - (w[1:] - w[0])).max() / np.abs(w - w[0]).max()
+    assert err < 1e-4, (V, err)
 
 
 def test_variables_keep_the_one_wheel_names_and_references(unzipped):

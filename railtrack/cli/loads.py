@@ -6,7 +6,7 @@ mean load and the equilibrium along it, :func:`railtrack.timedomain.compare.comp
 from ..errors import ParameterError
 
 __all__ = ["add_load_follow_options", "add_filter_option", "filter_of", "load_follow",
-           "run_with_profile", "profile_meta"]
+           "run_with_profile", "profile_meta", "wheels_load_follow", "open_wheels_track"]
 
 FILTER_MAX = 20.0  # Hz: the FMUs' load_filter_frequency max
 
@@ -17,12 +17,14 @@ def add_load_follow_options(c):
                    "(default 0: the track linearised about the static load throughout; > 0: "
                    "the load-following model, which tracks slow load changes)")
     c.add_argument("--load-profile", metavar="FILE.csv", help=PROFILE_HELP +
-                   "; adds the CSV column wheel_load")
+                   "; adds the CSV column wheel_load (wheel_load_J with several wheels)")
 
 
 PROFILE_HELP = ("static wheel load along the run, CSV with header time,load (s, N; linear "
                 "between rows, held after the last): the load a host's vehicle model passes, "
-                "e.g. a curve; the run starts in equilibrium under its first load")
+                "e.g. a curve; the run starts in equilibrium under its first load; several "
+                "wheels (simulate --wheels N): time,load_1,...,load_N, one column per wheel, "
+                "or time,load for the same load on every wheel")
 
 
 def add_filter_option(c):
@@ -82,3 +84,47 @@ def profile_meta(profile, f_c, run):
     if profile is not None:
         meta["load_profile"] = run.meta["load_profile"]
     return meta
+
+
+def wheels_load_follow(args, n_wheels):
+    """``simulate --wheels N``: ``(profile or None, filter Hz)`` of the options, checked.
+    The multi-port native FMUs serve only the fixed-load model: a filter > 0 with them is
+    refused (not run as the fixed-load model: the user asked for load following)."""
+    from ..timedomain.loadprofile import read_load_profile
+    f_c = filter_of(args)
+    f_c = 0.0 if f_c is None else float(f_c)
+    if f_c > 0 and str(args.fmu) in ("native", "native3"):
+        raise ParameterError(f"--load-filter-frequency {f_c:g} with several wheels needs "
+                             "--fmu python: the multi-port native FMUs serve only 0 (the "
+                             "fixed-load model); leave out --fmu native or set "
+                             "--load-filter-frequency 0")
+    path = getattr(args, "load_profile", None)
+    if path is None:
+        return None, f_c
+    if args.load is not None:
+        raise ParameterError("--load with --load-profile: the static loads are the profile's "
+                             "(its first row starts the run)")
+    return read_load_profile(path, n_wheels), f_c
+
+
+def open_wheels_track(p, resolve, pad, profile, f_c):
+    """The multi-port track FMU at the profile's start loads (``static_load[j]``, the
+    common ``static_load`` at their mean) with ``load_filter_frequency`` ``f_c``; the FMU's
+    refusal of the start loads as a :class:`ParameterError` naming ``--load-profile``."""
+    import numpy as np
+
+    from ..errors import RailtrackError
+    from ..timedomain.cosim import open_track_fmu
+    if profile is None:
+        return open_track_fmu(p, resolve, pad, load_filter_frequency=f_c or None)
+    start = profile.load[0]
+    try:
+        return open_track_fmu(p, resolve, pad, static_load=float(np.mean(start)),
+                              load_filter_frequency=f_c or None, wheel_loads=start)
+    except RailtrackError as exc:
+        loads = ", ".join(f"{F:g}" for F in start)
+        raise ParameterError(
+            f"--load-profile {profile.source}: the multi-port FMU refused the start loads "
+            f"static_load[j] = {loads} N (mean {np.mean(start):g} N; it serves per-wheel loads "
+            f"within ±25 % of their mean and within its static_load range): "
+            f"{str(exc).splitlines()[0]}") from None

@@ -311,15 +311,13 @@ def simulate(args, x):
     """``simulate --wheels N --spacing S``: N wheels on the multi-port track FMU; CSV
     columns per wheel (``contact_force_J``, ...; one wheel: ``simulate`` as before)."""
     from .checks import Deferred, checked_duration, refuse_unused
-    from ..timedomain.cosim import open_track_fmu
     from ..timedomain.cosim_wheels import check_step_wheels, resolve_bogie_fmu, simulate_wheels
     if x.size == 1:
         return cmd_simulate(args)
+    from .loads import open_wheels_track, wheels_load_follow
     p = params_of(args)
+    profile, f_c = wheels_load_follow(args, x.size)  # --load-profile, --load-filter-frequency
     _single_load(args, p)
-    if getattr(args, "load_profile", None) or getattr(args, "load_filter_frequency", None):
-        raise ParameterError("--load-profile and --load-filter-frequency are for one wheel "
-                             "(the multi-port FMUs have no load-following model yet)")
     speed = speed_of(args, p)
     require(not args.in_process, "--in-process is not available with several wheels; the "
             "multi-port FMU is used")
@@ -340,11 +338,19 @@ def simulate(args, x):
     checked_duration(args, n, ramp)
     update, close = progress_bar(args, n, "simulate")
     with Deferred(update) as interrupt:  # Ctrl-C between steps, never inside the FMU
-        track = open_track_fmu(p, lambda: resolve_bogie_fmu(p, x, args.fmu, log), args.pad)
+        track = open_wheels_track(p, lambda: resolve_bogie_fmu(p, x, args.fmu, log),
+                                  args.pad, profile, f_c)
         try:
-            run = simulate_wheels(track, p, rough, args.duration, args.step, speed,
-                                  interrupt.progress, ramp, args.output_interval,
-                                  args.tolerance)
+            if profile is None:
+                run = simulate_wheels(track, p, rough, args.duration, args.step, speed,
+                                      interrupt.progress, ramp, args.output_interval,
+                                      args.tolerance)
+            else:
+                from ..timedomain.loadprofile import simulate_wheels_with_profile
+                run = simulate_wheels_with_profile(
+                    track, p, rough, profile, args.duration, args.step, speed, ramp,
+                    progress=interrupt.progress, output_interval=args.output_interval,
+                    tolerance=args.tolerance)
         finally:
             close()
             track.close()
@@ -354,7 +360,7 @@ def simulate(args, x):
     units = {"contact_force": "N, at t", "wheel_displacement": "m, total, downward",
              "rail_displacement": "m, total, downward", "roughness": "m (met by wheel J)",
              "contact_lost": "0/1 (open since the previous row)", "wheel_velocity": "m/s",
-             "rail_velocity": "m/s"}
+             "rail_velocity": "m/s", "wheel_load": "N, the profile's static load of wheel J"}
     meta = {MARKER: "simulate", "command": "simulate", "pad": args.pad,
             "roughness": args.roughness, "speed": speed, "duration": run.meta["duration"],
             "step": args.step, "scheme": "hermite", "track": "FMU",
@@ -363,6 +369,8 @@ def simulate(args, x):
             "columns": {"time": "s", **{k: units[k.rsplit("_", 1)[0]] for k in cols
                                         if k != "time"}},
             "roughness_source": rdoc, **rmeta, **run.meta, "warnings": warnings_of(args)}
+    if f_c or profile is not None:  # the options' keys (absent: today's sidecar)
+        meta["load_filter_frequency"] = f_c
     emit_run(args, out, cols, meta, run, info, n_wheels=int(x.size), positions=x.tolist(),
              warnings=warnings_of(args))
 
@@ -383,7 +391,7 @@ def compare(args, x):
     _single_load(args, p)
     if getattr(args, "load_filter_frequency", None) or getattr(args, "load_profile", None):
         raise ParameterError("--load-profile and --load-filter-frequency are for one wheel "
-                             "(the multi-port FMUs have no load-following model yet)")
+                             "in compare (simulate --wheels N takes them)")
     _served_pad(args, p, x)
     speed = speed_of(args, p)
     psd, rdoc = roughness_psd(args, p, speed, (20.0, 1000.0))

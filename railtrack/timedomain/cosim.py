@@ -193,7 +193,8 @@ def build_lock(folder=None):
         os.close(fd)  # releases the lock
 
 
-def open_track_fmu(params, resolve, pad="medium", static_load=None, load_filter_frequency=None):
+def open_track_fmu(params, resolve, pad="medium", static_load=None, load_filter_frequency=None,
+                   wheel_loads=None):
     """:class:`TrackFMU` of the FMU ``resolve()`` returns (its path; built when needed),
     checked, built and unpacked under :func:`build_lock`, then checked again: the unpacked
     FMU must carry ``params.digest`` (a run never steps another parameter set's model).
@@ -202,7 +203,8 @@ def open_track_fmu(params, resolve, pad="medium", static_load=None, load_filter_
     for attempt in range(2):
         with build_lock():
             track = TrackFMU(resolve(), pad, static_load=static_load,
-                             load_filter_frequency=load_filter_frequency)
+                             load_filter_frequency=load_filter_frequency,
+                             wheel_loads=wheel_loads)
         got = track.parameter_digest
         if got is None or got == params.digest:
             return track

@@ -78,6 +78,14 @@ def _delayed_roughness(roughness, ramp, positions, speed):
     return at
 
 
+def _with_motion(rough, motion):
+    """``rough`` (``t -> (r, r')`` per wheel) plus ``motion`` (the same shape)."""
+    def at(t):
+        (r, dr), (u, du) = rough(t), motion(np.atleast_1d(np.asarray(t, dtype=float)))
+        return r + u, dr + du
+    return at
+
+
 def _fit_model(params, positions):
     doc = load_bogie_fit(params, positions)
     return MatrixStateSpace(np.array(doc["A"]), np.array(doc["B"]), np.array(doc["C"]))
@@ -121,13 +129,14 @@ def _check_step_wheels(params, positions, roughness, step, speed, tolerance):
 
 def _identify(track, h, Q, w0):
     """Sensitivities (2N, 4N) of the end rail displacements and velocities to the Taylor
-    coefficients (column i N + k: coefficient i of port k), through the FMU."""
+    coefficients (column i N + k: coefficient i of port k), through the FMU; ``Q`` (N,)
+    the ports' static loads."""
     N = track.n_ports
     track.checkpoint()
     S = np.empty((2 * N, 4 * N))
     for i in range(4):
         for k in range(N):
-            scale = Q / h ** i * math.factorial(i)
+            scale = float(np.mean(Q)) / h ** i * math.factorial(i)
             for _ in range(2):  # second pass rescaled so the response is far above rounding
                 track.to_equilibrium()
                 U = np.zeros((4, N))
@@ -194,7 +203,7 @@ def _solve_end(mp, pq, Q, C_c, guess, active):
         flat = y.ravel()
         flat[idx] -= step
         y = flat.reshape(2, N)
-        if np.all(np.abs(step) <= 1e-11 * (Q + np.abs(y.ravel()[idx]))):  # rounding level
+        if np.all(np.abs(step) <= 1e-11 * (np.max(Q) + np.abs(y.ravel()[idx]))):  # rounding
             break
     else:
         raise RailtrackError(f"the implicit contact solve of several wheels did not converge (last step {step}, y {y})")
@@ -204,10 +213,17 @@ def _solve_end(mp, pq, Q, C_c, guess, active):
 
 
 def simulate_wheels(track, params, roughness, duration, step, speed, progress=None, ramp=0.0,
-                    output_interval=None, tolerance=0.01, guard=True, master="auto"):
+                    output_interval=None, tolerance=0.01, guard=True, master="auto",
+                    loads=None, motion=None):
     """Couple N wheels to the N-port ``track`` (:class:`railtrack.timedomain.cosim.TrackFMU` of a
     multi-port FMU); arguments as :func:`railtrack.timedomain.cosim.simulate`, ``speed`` m/s (the
     roughness delays between the wheels). Returns a :class:`MultiRun`.
+
+    ``loads`` (N, shape (N,)): the wheels' static loads, default the parameter set's; the
+    track must have been started at them (``static_load[j]``, :class:`TrackFMU`'s
+    ``wheel_loads``), else refused. ``motion``: ``t -> (u, u')`` (m, m/s; arrays (len(t), N)) added
+    to each wheel's roughness, undelayed (the free masses under a load profile,
+    :func:`railtrack.timedomain.loadprofile.simulate_wheels_with_profile`).
 
     ``master="auto"``: the steps in which every wheel stays on the rail in compiled code
     (:func:`railtrack.timedomain.compiled.wheels_master`) where it can be built and the
@@ -225,11 +241,18 @@ def simulate_wheels(track, params, roughness, duration, step, speed, progress=No
     else:
         h, info = positive("--step", step, "s"), {}
     require(master in ("auto", "python"), f"master must be auto or python, got {master!r}")
-    n, every = run_grid(track, params, duration, h, output_interval)
-    M, Q, C_c = params.wheel_mass, params.load, params.contact_constant
+    Q = np.full(N, params.load) if loads is None else np.asarray(loads, dtype=float)
+    got = np.asarray(getattr(track, "static_loads", np.full(N, track.static_load)))
+    if got.shape != Q.shape or np.any(np.abs(got - Q) > 1e-9 * Q):
+        raise ParameterError(f"the track was linearised about the wheel loads {got.tolist()} N "
+                             f"but the wheels' are {Q.tolist()} N")
+    n, every = run_grid(track, params, duration, h, output_interval, load=track.static_load)
+    M, C_c = params.wheel_mass, params.contact_constant
     delta0 = (Q / C_c) ** (2 / 3)
     w0 = track.w0_ports
     rough = _delayed_roughness(roughness, ramp, positions, speed)
+    if motion is not None:
+        rough = _with_motion(rough, motion)
     rows = n // every + 1
     cols = {k: np.empty((rows, N)) for k in ("F", "u", "w", "v", "wv", "r")}
     lost = np.zeros((rows, N), dtype=np.int8)
@@ -238,20 +261,22 @@ def simulate_wheels(track, params, roughness, duration, step, speed, progress=No
     t_start = time.perf_counter()
     mp = maps[h] = _Maps(_identify(track, h, Q, w0), h, M, N)
     r_nodes, dr_nodes = rough(np.arange(n + 1) * h)
-    F, G = np.full(N, Q), np.zeros(N)
+    F, G = Q.copy(), np.zeros(N)
     du, dv, dw, dwv = (np.zeros(N) for _ in range(4))
-    fmax, fmin, any_lost = Q, Q, False
+    fmax, fmin, any_lost = Q.max(), Q.min(), False
     events = []
     report = max(n // 100, 1)
-    Qrow = np.full(N, Q)
+    Qrow = Q.copy()
     Ufree = np.zeros((4, N))
     Ufree[0] = Q
     fast, note, factory = None, "master='python'", None
-    if master == "auto":
+    if master == "auto" and np.ptp(Q) > 0:  # the compiled loop has one static load
+        note = "per-wheel static loads: the steps in Python"
+    elif master == "auto":
         from .compiled import wheels_master
         factory, note = wheels_master(track)
         if factory is not None:
-            fast = factory(mp, h, Q, C_c, delta0, w0, r_nodes, dr_nodes, every,
+            fast = factory(mp, h, Q[0], C_c, delta0[0], w0, r_nodes, dr_nodes, every,
                            [cols[c] for c in ("F", "u", "w", "v", "wv", "r")], lost)
     k = 0
     while True:
@@ -309,8 +334,11 @@ def simulate_wheels(track, params, roughness, duration, step, speed, progress=No
         k += 1
     wall = time.perf_counter() - t_start
     meta = {"steps": n, "step": h, "duration": round(n * h, 12), "scheme": "hermite",
-            "ramp": ramp, "output_interval": every * h, "wheel_mass": M, "static_load": Q,
-            "contact_constant": C_c, "delta0": delta0, "n_wheels": int(N),
+            "ramp": ramp, "output_interval": every * h, "wheel_mass": M, "static_load": track.static_load,
+            "wheel_static_loads": Q.tolist(),
+            "contact_constant": C_c, "n_wheels": int(N),
+            "delta0": float((track.static_load / C_c) ** (2 / 3)),
+            "wheel_delta0": delta0.tolist(),
             "positions": positions.tolist(), "static_rail_deflection": w0.tolist(),
             "max_contact_force": fmax, "min_contact_force": fmin, "contact_lost": any_lost,
             "contact_events": events, "contact_force_at": "step end",

@@ -28,9 +28,11 @@ import numpy as np
 
 from ..errors import ParameterError, require
 from .cosim import Run, _rate_of, simulate, top_frequency
+from .cosim_wheels import MultiRun
 
 __all__ = ["LoadProfile", "read_load_profile", "load_profile", "wheel_load_motion",
-           "ProfileRoughness", "ProfileRun", "simulate_with_profile", "static_curve_deviation",
+           "ProfileRoughness", "ProfileRun", "simulate_with_profile", "MultiProfileRun",
+           "simulate_wheels_with_profile", "static_curve_deviation",
            "zero_phase_low_pass"]
 
 
@@ -84,9 +86,10 @@ def load_profile(time, load, source=""):
 
 
 def read_load_profile(path, n_wheels=1):
-    """Read a CSV profile: header ``time,load`` (one wheel) or ``time,load_1,...,load_N``
-    (one column per wheel), then rows in s and N. :class:`ParameterError` naming the file
-    and the problem otherwise."""
+    """Read a CSV profile: header ``time,load`` (one wheel; with ``n_wheels`` > 1 the same
+    load on every wheel) or ``time,load_1,...,load_N`` (one column per wheel), then rows in
+    s and N. :class:`ParameterError` naming the file and the problem otherwise (a number
+    of load columns other than 1 or ``n_wheels`` among them)."""
     path = Path(path)
     try:
         with path.open(newline="") as fh:
@@ -95,7 +98,15 @@ def read_load_profile(path, n_wheels=1):
         raise ParameterError(f"--load-profile {path}: cannot read it ({exc})") from None
     want = ["time", "load"] if n_wheels == 1 else ["time"] + [f"load_{j}" for j in
                                                             range(1, n_wheels + 1)]
-    if not rows or [c.strip() for c in rows[0]] != want:
+    head = [c.strip() for c in rows[0]] if rows else []
+    if n_wheels > 1 and head == ["time", "load"]:  # one load for every wheel
+        want = head
+    elif n_wheels > 1 and head[:1] == ["time"] and head[1:] == [
+            f"load_{j}" for j in range(1, len(head))] and len(head) != n_wheels + 1:
+        raise ParameterError(f"--load-profile {path}: {len(head) - 1} load columns for "
+                             f"{n_wheels} wheels; give 1 (time,load: every wheel) or "
+                             f"{n_wheels} ({','.join(want)})")
+    if head != want:
         raise ParameterError(f"--load-profile {path}: the header must be {','.join(want)} "
                              f"(time in s, load in N{', one column per wheel' if n_wheels > 1 else ''})")
     try:
@@ -104,7 +115,9 @@ def read_load_profile(path, n_wheels=1):
         raise ParameterError(f"--load-profile {path}: every value must be a number") from None
     if data.ndim != 2 or data.shape[1] != len(want):
         raise ParameterError(f"--load-profile {path}: every row needs {len(want)} values")
-    return load_profile(data[:, 0], data[:, 1:], str(path))
+    loads = data[:, 1:] if data.shape[1] - 1 == n_wheels else np.repeat(data[:, 1:],
+                                                                         n_wheels, axis=1)
+    return load_profile(data[:, 0], loads, str(path))
 
 
 def wheel_load_motion(profile, mass, t, wheel=0):
@@ -278,3 +291,55 @@ def static_curve_deviation(run, params, pad, f_c, settle, n_loads=120):
                 f"filter settled: {edge:.3g} s from either end, and after --settle); w0 from "
                 f"railtrack.track.equilibrium at {n_loads} loads over {lo:.6g} to {hi:.6g} N, "
                 "monotone cubic between them")}
+
+
+class MultiProfileRun(MultiRun):
+    """A :class:`~railtrack.timedomain.cosim_wheels.MultiRun` under a load profile: one
+    more column per wheel, ``wheel_load_J`` (N), the profile's load of wheel J."""
+
+    def __init__(self, *args, wheel_load=None):
+        super().__init__(*args)
+        self.wheel_load = wheel_load
+
+    def columns(self):
+        out = super().columns()
+        for j in range(self.wheel_load.shape[1]):
+            out[f"wheel_load_{j + 1}"] = self.wheel_load[:, j]
+        return out
+
+
+def simulate_wheels_with_profile(track, params, roughness, profile, duration, step, speed,
+                                 ramp=0.0, **kwargs):
+    """:func:`railtrack.timedomain.cosim_wheels.simulate_wheels` with each wheel's static
+    load following its column of ``profile``, as :func:`simulate_with_profile` per wheel:
+    the run is made at the start loads (``track`` started with ``static_load[j] = Q_j(0)``)
+    with each free mass's motion under ``Q_j(t) − Q_j(0)`` added to the roughness wheel j
+    meets (undelayed: the load is the wheel's, not the rail's), and the columns put back.
+    Returns a :class:`MultiProfileRun`; meta adds ``load_profile`` (per-wheel lists)."""
+    from .cosim_wheels import _delayed_roughness, simulate_wheels
+    N = track.n_ports
+    require(profile.n_wheels == N, f"--load-profile with {profile.n_wheels} load columns: "
+            f"this run has {N} wheels")
+    M = params.wheel_mass
+
+    def motion(t):
+        u, du = zip(*(wheel_load_motion(profile, M, t, j) for j in range(N)))
+        return np.column_stack(u), np.column_stack(du)
+    run = simulate_wheels(track, params, roughness, duration, step, speed, ramp=ramp,
+                          loads=profile.load[0], motion=motion, **kwargs)
+    uq, vq = motion(run.time)
+    meta = dict(run.meta)
+    dur = run.meta["duration"]
+    meta["load_profile"] = {
+        "source": profile.source, "load_min": profile.load.min(axis=0).tolist(),
+        "load_max": profile.load.max(axis=0).tolist(),
+        "load_start": profile.load[0].tolist(),
+        "mean_load": [profile.mean(dur, j) for j in range(N)],
+        "note": "static load Q_j(t) of wheel j (lists: wheel 1 first; linear between rows): "
+                "static_load[j] is its start value, wheel_static_loads in this sidecar"}
+    rough = _delayed_roughness(roughness, ramp, track.positions, speed)(run.time)[0]
+    return MultiProfileRun(run.time, run.contact_force, run.wheel_displacement + uq,
+                           run.rail_displacement, run.wheel_velocity + vq, run.rail_velocity,
+                           rough, run.contact_lost, run.wall_time, meta,
+                           wheel_load=np.column_stack([profile.at(run.time, j)
+                                                       for j in range(N)]))

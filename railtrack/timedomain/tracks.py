@@ -79,12 +79,14 @@ class TrackFMU:
     ``to_equilibrium`` use the FMU state (fmi2GetFMUstate/fmi2SetFMUstate). ``static_load``
     (N): set before initialisation (default: the FMU's start value, the parameter set's
     load); an FMU that does not serve it is refused with its published range.
-    ``load_filter_frequency`` (Hz, one wheel): > 0 runs the FMU's load-following model
+    ``load_filter_frequency`` (Hz): > 0 runs the FMU's load-following model
     (:mod:`railtrack.timedomain.loadprofile`); None or 0: the fixed-load model.
+    ``wheel_loads`` (N, one per port of a multi-port FMU): its ``static_load[j]``, set
+    before initialisation (``static_loads`` afterwards holds what the FMU took).
     """
 
     def __init__(self, path, pad="medium", instance_name="track", start_time=0.0,
-                 static_load=None, load_filter_frequency=None):
+                 static_load=None, load_filter_frequency=None, wheel_loads=None):
         from fmpy import extract
         from fmpy.fmi2 import FMU2Slave
         md = _fmi2_cosimulation(path)
@@ -112,6 +114,15 @@ class TrackFMU:
                                    if f"contact_force[{j}]" in vr)
         sfx = [f"[{j}]" for j in range(1, N + 1)] if "contact_force[1]" in vr else [""]
         self.cubic = all(n + x in vr for n in CUBIC_INPUTS for x in sfx)
+        if wheel_loads is not None:
+            wheel_loads = [float(F) for F in wheel_loads]
+            if len(wheel_loads) != N or any(f"static_load[{j}]" not in vr
+                                            for j in range(1, N + 1)):
+                raise RailtrackError(
+                    f"the FMU {path} has no static_load[j] for {len(wheel_loads)} wheels "
+                    "(per-wheel loads need a multi-port FMU built with the layout's load "
+                    "grid: 'railtrack fit --load-grid --write --positions ...', then "
+                    "'build-fmu')")
         self.stateful = bool(md.coSimulation.canGetAndSetFMUstate)
         self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._unzipped,
                               modelIdentifier=md.coSimulation.modelIdentifier,
@@ -126,6 +137,8 @@ class TrackFMU:
                 if "load_filter_frequency" not in vr:
                     raise RailtrackError(f"the FMU {path} has no load_filter_frequency")
                 self._fmu.setReal([vr["load_filter_frequency"]], [float(load_filter_frequency)])
+            if wheel_loads is not None:
+                self._fmu.setReal([vr[f"static_load[{j + 1}]"] for j in range(N)], wheel_loads)
             self._fmu.enterInitializationMode()
             self._fmu.exitInitializationMode()
         except Exception as exc:
@@ -138,6 +151,10 @@ class TrackFMU:
             self.positions = np.array(self._fmu.getReal([vr[f"wheel_position{x}"] for x in sfx]))
             self.w0_ports = np.array(self._fmu.getReal([vr[f"static_deflection{x}"]
                                                         for x in sfx]))
+        own = (np.array(self._fmu.getReal([vr[f"static_load{x}"] for x in sfx]))
+               if all(f"static_load{x}" in vr for x in sfx) else np.zeros(N))
+        self.static_loads = np.where(own > 0, own, self.static_load)
+        """Each port's static load, N (a port's 0, the default, is the common one)."""
         # set + doStep + get and the FMU-state slot in direct library calls (fmpy's list API
         # costs 3-4x as much per step); statuses checked there, reworded below
         names = CUBIC_INPUTS if self.cubic else CUBIC_INPUTS[:1]

@@ -16,15 +16,15 @@ def add_load_follow_options(c):
                    help="corner frequency of the track FMU's load filter, Hz, 0 to 20 "
                    "(default 0: the track linearised about the static load throughout; > 0: "
                    "the load-following model, which tracks slow load changes)")
-    c.add_argument("--load-profile", metavar="FILE.csv", help=PROFILE_HELP +
+    c.add_argument("--load-profile", metavar="FILE.csv", help=PROFILE_HELP + WHEELS_HELP +
                    "; adds the CSV column wheel_load (wheel_load_J with several wheels)")
 
 
 PROFILE_HELP = ("static wheel load along the run, CSV with header time,load (s, N; linear "
                 "between rows, held after the last): the load a host's vehicle model passes, "
-                "e.g. a curve; the run starts in equilibrium under its first load; several "
-                "wheels (simulate --wheels N): time,load_1,...,load_N, one column per wheel, "
-                "or time,load for the same load on every wheel")
+                "e.g. a curve; the run starts in equilibrium under its first load")
+WHEELS_HELP = ("; several wheels (--wheels N): time,load_1,...,load_N, one column per wheel, "
+               "or time,load for the same load on every wheel")
 
 
 def add_filter_option(c):

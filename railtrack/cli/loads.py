@@ -126,5 +126,6 @@ def open_wheels_track(p, resolve, pad, profile, f_c):
         raise ParameterError(
             f"--load-profile {profile.source}: the multi-port FMU refused the start loads "
             f"static_load[j] = {loads} N (mean {np.mean(start):g} N; it serves per-wheel loads "
-            f"within ±25 % of their mean and within its static_load range): "
-            f"{str(exc).splitlines()[0]}") from None
+            f"within ±25 % of their mean and within its static_load range"
+            + (f"; --load-filter-frequency {f_c:g} needs the multi-port PythonFMU" if f_c else "")
+            + f"): {str(exc).splitlines()[0]}") from None

@@ -330,3 +330,15 @@ def fd_equilibrium_line(load_law, EI, positions, loads, margin=15.0, h=2.5e-3, i
         if np.max(np.abs(dw)) < 1e-15:
             break
     return x, w
+
+
+def fd_wheel_deflections(law, EI, positions, loads):
+    """Rail deflection under each wheel, m, by :func:`fd_equilibrium_line` on a trilinear
+    law ``law`` (its ``load(w)``, ``slopes`` and breakpoints ``w12``, ``w23``)."""
+    k1, k2, k3 = law.slopes
+
+    def q(w):
+        return law.load(w), np.where(w < law.w12, k1, np.where(w < law.w23, k2, k3))
+
+    x, w = fd_equilibrium_line(q, EI, positions, list(loads))
+    return np.interp(positions, x, w)

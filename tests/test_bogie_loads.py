@@ -18,7 +18,7 @@ from railtrack.fmu.build import build_fmus
 from railtrack.frequency.multiwheel import bogie_equilibrium_of, bogie_receptance, wheel_positions
 from railtrack.statespace.bogieloadfits import (BogieLoadFits, bogie_dense_check,
                                                 read_bogie_load_fits)
-from reference import fd_equilibrium_line
+from reference import fd_equilibrium_line, fd_wheel_deflections
 
 W0_TOL = 1e-6  # measured 6.5e-8 at 50 kN, 1.9e-7 midway (the Hermite static curve)
 X = wheel_positions(2, 2.5)  # the layout whose load grid is stored in models/load_fits
@@ -237,14 +237,7 @@ def _wheels(unzipped, kind, loads, logging=False):
 
 def _fd_w0(params, loads):
     """Per-wheel w0 of the finite-difference nonlinear beam under ``loads`` (N) at X."""
-    law = params.variant(PAD).law
-    k1, k2, k3 = law.slopes
-
-    def q(w):
-        return law.load(w), np.where(w < law.w12, k1, np.where(w < law.w23, k2, k3))
-
-    x, w = fd_equilibrium_line(q, params.EI, X, list(loads))
-    return np.interp(X, x, w)
+    return fd_wheel_deflections(params.variant(PAD).law, params.EI, X, loads)
 
 
 @pytest.mark.parametrize("kind", ["python", "native", "native3"])

@@ -34,17 +34,14 @@ def _w0_harmonics(m, orders):
     return 2 * np.mean(m.w0[:, None] * np.exp(-2j * np.pi * np.outer(m.xi, k)), axis=0)
 
 
-def test_on_uniform_supports_it_is_the_moving_green_function(params, monkeypatch):
-    """Supports linear at the elastic parts of the medium pad's and ballast's laws (the
-    transition moved out of reach), viscous dampers, sleeper, no rail loss: δ's harmonics
-    1–3 against the moving Green's function's. Measured |railtrack − reference| /
-    max|reference|: 80 km/h 1.0e-2, 160 km/h 2.7e-2 (the 2V/d line there: 1.031 against
-    1.032 µm)."""
+def _against_the_moving_green_function(params, monkeypatch, damping, support):
+    """Largest |railtrack − reference| / max|reference| of δ's harmonics 1–3 on uniform
+    linear supports (the medium pad's and ballast's elastic parts: the transition moved out
+    of reach), per speed 80 and 160 km/h; ``support(ν)`` the reference's support law."""
     import railtrack.track.discrete_equilibrium as de
     import railtrack.track.supports as su
     from moving_wheel_floquet import moving_receptance
-    from test_moving_wheel_reference import BALLAST, D, MS, PAD as PAD_LAW, Q, RAIL, \
-        support_dynamic
+    from test_moving_wheel_reference import BALLAST, D, MS, PAD as PAD_LAW, Q, RAIL
 
     def linear(variant, law="bilinear"):
         far = 1.0  # m: no support reaches it
@@ -58,34 +55,33 @@ def test_on_uniform_supports_it_is_the_moving_green_function(params, monkeypatch
     assert law.ballast_fit.law.k_elastic == pytest.approx(BALLAST[0], rel=1e-12)
     assert params.sleeper_mass / 2 == MS and params.d == D and params.load == Q
     speeds = np.array([80.0, 160.0]) / 3.6
-    m = moving_static_load(params, PAD, speeds, BEAM, damping="viscous")
+    m = moving_static_load(params, PAD, speeds, BEAM, damping=damping)
+    errors = []
     for V, ours in zip(speeds, m.harmonics([1, 2, 3])):
-        ref = 2 * Q * (moving_receptance(0.0, [1, 2, 3], RAIL, D, support_dynamic, V,
+        ref = 2 * Q * (moving_receptance(0.0, [1, 2, 3], RAIL, D, support, V,
                                          kmax=200.0, dk=0.05)
-                       - moving_receptance(0.0, [1, 2, 3], RAIL, D, support_dynamic, 0.3,
+                       - moving_receptance(0.0, [1, 2, 3], RAIL, D, support, 0.3,
                                            kmax=200.0, dk=0.05))
-        err = np.abs(ours - ref).max() / np.abs(ref).max()
-        assert err < 0.08, (V, np.abs(ours), np.abs(ref), err)
+        errors.append(np.abs(ours - ref).max() / np.abs(ref).max())
+    return np.array(errors)
+
+
+def test_on_uniform_supports_it_is_the_moving_green_function(params, monkeypatch):
+    """Viscous dampers, sleeper, no rail loss: δ's harmonics 1–3 against the moving Green's
+    function's. Measured: 80 km/h 1.0e-2, 160 km/h 2.7e-2 of the largest harmonic (the 2V/d
+    line there: 1.031 against 1.032 µm)."""
+    from test_moving_wheel_reference import support_dynamic
+    err = _against_the_moving_green_function(params, monkeypatch, "viscous", support_dynamic)
+    assert np.all(err < 0.08), err
 
 
 def test_on_uniform_supports_with_the_causal_law(params, monkeypatch):
-    """The same against the moving Green's function with the fits' causal layer law (the
-    law of the FMUs' tables; the viscous one above is the FE track's): the generalised
-    Maxwell factor ``g0 + Σ g iωτ/(1 + iωτ)`` evaluated here from the parameter set's
-    coefficients, Hermitian in ω. Measured |railtrack − reference| / max|reference|:
-    80 km/h 2.2e-2, 160 km/h 4.9e-2 (the 3V/d line 1.031 against 0.965 µm; 0.981 with a
-    ring of 48 bays: the ring's size)."""
-    import railtrack.track.discrete_equilibrium as de
-    import railtrack.track.supports as su
-    from moving_wheel_floquet import moving_receptance
-    from test_moving_wheel_reference import BALLAST, D, MS, PAD as PAD_LAW, Q, RAIL
-
-    def linear(variant, law="bilinear"):
-        far = 1.0  # m: no support reaches it
-        return su.SupportLaw(dataclasses.replace(variant.pad_fit.law, u_transition=far),
-                             dataclasses.replace(variant.ballast_fit.law, u_transition=far),
-                             law, variant.pad_curve, variant.params.ballast)
-    monkeypatch.setattr(de, "support_law", linear)
+    """The same with the fits' causal layer law (the law of the FMUs' tables; the viscous
+    one above is the FE track's): the generalised Maxwell factor
+    ``g0 + Σ g iωτ/(1 + iωτ)`` evaluated here from the parameter set's coefficients,
+    Hermitian in ω. Measured: 80 km/h 2.2e-2, 160 km/h 4.9e-2 (the 3V/d line 1.031 against
+    0.965 µm; 0.981 with a ring of 48 bays: the ring's size)."""
+    from test_moving_wheel_reference import BALLAST, MS, PAD as PAD_LAW
     pd, bd = params.layer_damping(PAD)
     cp, cb = pd.causal.to_dict(), bd.causal.to_dict()
 
@@ -97,15 +93,8 @@ def test_on_uniform_supports_with_the_causal_law(params, monkeypatch):
     def support(nu):
         p, b = PAD_LAW[0] * maxwell(cp, nu), BALLAST[0] * maxwell(cb, nu)
         return p * (b - MS * nu**2) / (p + b - MS * nu**2)
-    speeds = np.array([80.0, 160.0]) / 3.6
-    m = moving_static_load(params, PAD, speeds, BEAM, damping="causal")
-    for V, ours in zip(speeds, m.harmonics([1, 2, 3])):
-        ref = 2 * Q * (moving_receptance(0.0, [1, 2, 3], RAIL, D, support, V,
-                                         kmax=200.0, dk=0.05)
-                       - moving_receptance(0.0, [1, 2, 3], RAIL, D, support, 0.3,
-                                           kmax=200.0, dk=0.05))
-        err = np.abs(ours - ref).max() / np.abs(ref).max()
-        assert err < 0.12, (V, np.abs(ours), np.abs(ref), err)
+    err = _against_the_moving_green_function(params, monkeypatch, "causal", support)
+    assert np.all(err < 0.12), err
 
 
 def _fe(params, speed):

@@ -16,7 +16,7 @@ from railtrack.cli import main as cli_main
 from railtrack.errors import ParameterError
 from railtrack.frequency.multiwheel import wheel_positions
 from railtrack.timedomain.loadprofile import read_load_profile
-from reference import fd_equilibrium_line
+from reference import fd_wheel_deflections
 
 X = wheel_positions(2, 2.5)  # the layout whose load grid is stored in models/load_fits
 PAD = "medium"
@@ -27,14 +27,7 @@ END, SETTLE = 1.2, 9.24 / (2 * np.pi * 2.0)  # the ramp's end; the 2 Hz filter's
 
 def _fd_w0(params, loads):
     """Per-wheel w0 of the finite-difference nonlinear beam under ``loads`` (N) at X."""
-    law = params.variant(PAD).law
-    k1, k2, k3 = law.slopes
-
-    def q(w):
-        return law.load(w), np.where(w < law.w12, k1, np.where(w < law.w23, k2, k3))
-
-    x, w = fd_equilibrium_line(q, params.EI, X, list(loads))
-    return np.interp(X, x, w)
+    return fd_wheel_deflections(params.variant(PAD).law, params.EI, X, loads)
 
 
 def _args(prof, out, *extra):

@@ -17,30 +17,10 @@
 #include <string.h>
 #include <time.h>
 
-#include "fmi2Functions.h"
 #include "fmi3Functions.h"
 
-#define FAIL(...) do { fprintf(stderr, "host: " __VA_ARGS__); fputc('\n', stderr); exit(1); } while (0)
-
-static void *sym(void *lib, const char *name)
-{
-    void *p = dlsym(lib, name);
-    if (!p)
-        FAIL("missing symbol %s", name);
-    return p;
-}
-
-static void logger2(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
-                    fmi2String category, fmi2String message, ...)
-{
-    va_list args;
-    (void)env;
-    fprintf(stderr, "[%s %d %s] ", name, (int)status, category ? category : "");
-    va_start(args, message);
-    vfprintf(stderr, message, args);
-    va_end(args);
-    fputc('\n', stderr);
-}
+#define HOST_NAME "host"
+#include "host_common.h"
 
 static void logger3(fmi3InstanceEnvironment env, fmi3Status status, fmi3String category,
                     fmi3String message)

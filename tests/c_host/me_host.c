@@ -14,33 +14,14 @@
 
 #include "fmi2Functions.h"
 
-#define FAIL(...) do { fprintf(stderr, "me_host: " __VA_ARGS__); fputc('\n', stderr); exit(1); } while (0)
-
-static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
-                   fmi2String category, fmi2String message, ...)
-{
-    va_list args;
-    (void)env;
-    fprintf(stderr, "[%s %d %s] ", name, (int)status, category ? category : "");
-    va_start(args, message);
-    vfprintf(stderr, message, args);
-    va_end(args);
-    fputc('\n', stderr);
-}
-
-static void *sym(void *lib, const char *name)
-{
-    void *p = dlsym(lib, name);
-    if (!p)
-        FAIL("missing symbol %s", name);
-    return p;
-}
+#define HOST_NAME "me_host"
+#include "host_common.h"
 
 int main(int argc, char **argv)
 {
     void *lib;
     fmi2Component c;
-    fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
+    fmi2CallbackFunctions cb = {logger2, calloc, free, NULL, NULL};
     const fmi2ValueReference vr_f = 0, vr_w = 1, vr_load = 4, vr_filter = 13, vr_pad = 3;
     const fmi2String medium = "medium";
     fmi2Real w = 0.0, load = 1e5, two = 2.0;

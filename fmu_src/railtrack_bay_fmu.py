@@ -95,6 +95,7 @@ class _Bay:
         self.ms_c = np.asarray(ms["re"], dtype=float) + 1j * np.asarray(ms["im"], dtype=float)
         self.ms_dv = float(ms["speeds"][1] - ms["speeds"][0])
         self.ms_k = np.arange(self.ms_c.shape[1])
+        self._ms_v, self._ms_ck = None, None
         self._lam, self._V = np.linalg.eig(self.A)
         self._VinvB = np.linalg.solve(self._V, self.B)
         self._Vinv = np.linalg.inv(self._V)
@@ -113,13 +114,13 @@ class _Bay:
         j, lam, _ = self.weights(x)
         return float((1 - lam) * self.w0[j] + lam * self.w0[j + 1])
 
-    def moving_static(self, x, v):
-        """``(δ, dδ/dξ)`` of the moving static load at position ``x`` (m), speed ``v``
-        (m/s): as the C model's ``moving_static`` (Catmull-Rom in v through 0 with
-        c(−V) = conj c(V), held beyond the table; backwards mirrors the bay)."""
-        xi, sign = (x / self.bay) % 1.0, 1.0
-        if v < 0:
-            v, xi, sign = -v, (1.0 - xi if xi > 0 else 0.0), -1.0
+    def moving_coefficients(self, v):
+        """The table's coefficients at speed ``v`` ≥ 0 (m/s): Catmull-Rom in v through 0
+        with c(−V) = conj c(V), held beyond the table (the C model's
+        ``moving_coefficients``); kept for the next call, since a run mostly keeps its
+        speed."""
+        if v == self._ms_v:
+            return self._ms_ck
         c, n = self.ms_c, self.ms_c.shape[0]
         s = v / self.ms_dv
         j = int(s) if s < n - 2 else n - 2
@@ -127,9 +128,19 @@ class _Bay:
         p0 = c[j - 1] if j > 0 else np.conj(c[1])  # c(−V) = conj c(V)
         p1, p2 = c[j], c[j + 1]
         p3 = c[j + 2] if j + 2 < n else 2.0 * p2 - p1
-        ck = 0.5 * (2.0 * p1 + t * ((p2 - p0) + t * ((2.0 * p0 - 5.0 * p1 + 4.0 * p2 - p3)
-                                                     + t * (3.0 * (p1 - p2) + p3 - p0))))
-        e = np.exp(2j * np.pi * self.ms_k * xi) * ck
+        self._ms_ck = 0.5 * (2.0 * p1 + t * ((p2 - p0) + t * ((2.0 * p0 - 5.0 * p1 + 4.0 * p2
+                                                               - p3)
+                                                              + t * (3.0 * (p1 - p2) + p3 - p0))))
+        self._ms_v = v
+        return self._ms_ck
+
+    def moving_static(self, x, v):
+        """``(δ, dδ/dξ)`` of the moving static load at position ``x`` (m), speed ``v``
+        (m/s): the series over the bay; backwards mirrors the bay (as the C model)."""
+        xi, sign = (x / self.bay) % 1.0, 1.0
+        if v < 0:
+            v, xi, sign = -v, (1.0 - xi if xi > 0 else 0.0), -1.0
+        e = np.exp(2j * np.pi * self.ms_k * xi) * self.moving_coefficients(v)
         return float(np.sum(e.real)), sign * float(np.sum((2j * np.pi * self.ms_k * e).real))
 
     def outputs(self, q, x, v, dF):

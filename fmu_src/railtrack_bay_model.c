@@ -77,39 +77,52 @@ static int bay_weights(const rt_bay_fit *f, double xi, double *lam, double *dlam
     return j;
 }
 
-/* the moving static load delta(xi; v) (m) and d delta/d xi (docs/model.md 12.4): its
- * Fourier series over the bay, the coefficients Catmull-Rom in v over the table (through
- * v = 0 with c(-v) = conj c(v), held beyond the last speed); moving backwards mirrors the
- * bay, xi -> 1 - xi */
-static double moving_static(const rt_bay_fit *f, double xi, double v, double *dxi)
+/* the moving static load's Fourier coefficients at speed v >= 0 (docs/model.md 12.4):
+ * Catmull-Rom in v over the table (through v = 0 with c(-v) = conj c(v), held beyond the
+ * last speed); kept for the next call, since a run mostly keeps its speed */
+static const double (*moving_coefficients(rt_instance *m, double v))[2]
 {
-    const double pi = acos(-1.0);
+    const rt_bay_fit *f = m->fit;
     const int n = f->ms_n;
-    double s, t, sign = 1.0, w = 0.0, dw = 0.0, c1, s1, ck = 1.0, sk = 0.0;
+    double s, t;
     int j;
-    if (v < 0.0) {
-        v = -v;
-        xi = xi > 0.0 ? 1.0 - xi : 0.0;
-        sign = -1.0;
-    }
+    if (v == m->ms_v)
+        return m->ms_c;
     s = v / f->ms_dv;
     j = s < (double)(n - 2) ? (int)s : n - 2;
     t = s - j < 1.0 ? s - j : 1.0;
-    c1 = cos(2.0 * pi * xi);
-    s1 = sin(2.0 * pi * xi);
-    for (int k = 0; k < RT_MS_HARM; k++) {
-        double c[2];
+    for (int k = 0; k < RT_MS_HARM; k++)
         for (int p = 0; p < 2; p++) {
             const double p1 = f->ms_c[j][k][p], p2 = f->ms_c[j + 1][k][p];
             /* c(-V) = conj c(V): the real part even, the imaginary part odd */
             const double p0 = j > 0 ? f->ms_c[j - 1][k][p]
                                     : (p == 0 ? 1.0 : -1.0) * f->ms_c[1][k][p];
             const double p3 = j + 2 < n ? f->ms_c[j + 2][k][p] : 2.0 * p2 - p1;
-            c[p] = 0.5 * (2.0 * p1 + t * ((p2 - p0) + t * ((2.0 * p0 - 5.0 * p1 + 4.0 * p2 - p3)
-                                                           + t * (3.0 * (p1 - p2) + p3 - p0))));
+            m->ms_c[k][p] = 0.5 * (2.0 * p1 + t * ((p2 - p0) + t * ((2.0 * p0 - 5.0 * p1 + 4.0
+                * p2 - p3) + t * (3.0 * (p1 - p2) + p3 - p0))));
         }
-        w += c[0] * ck - c[1] * sk;
-        dw -= 2.0 * pi * k * (c[0] * sk + c[1] * ck);
+    m->ms_v = v;
+    return m->ms_c;
+}
+
+/* delta(xi; v) (m) and d delta/d xi: the Fourier series over the bay; moving backwards
+ * mirrors the bay, xi -> 1 - xi */
+static double moving_static(rt_instance *m, double xi, double v, double *dxi)
+{
+    const double pi = acos(-1.0);
+    const double (*c)[2];
+    double sign = 1.0, w = 0.0, dw = 0.0, c1, s1, ck = 1.0, sk = 0.0;
+    if (v < 0.0) {
+        v = -v;
+        xi = xi > 0.0 ? 1.0 - xi : 0.0;
+        sign = -1.0;
+    }
+    c = moving_coefficients(m, v);
+    c1 = cos(2.0 * pi * xi);
+    s1 = sin(2.0 * pi * xi);
+    for (int k = 0; k < RT_MS_HARM; k++) {
+        w += c[k][0] * ck - c[k][1] * sk;
+        dw -= 2.0 * pi * k * (c[k][0] * sk + c[k][1] * ck);
         {   /* e^{2 pi i (k+1) xi} by rotation */
             const double ck1 = ck * c1 - sk * s1;
             sk = sk * c1 + ck * s1;
@@ -141,7 +154,7 @@ static void bay_outputs(rt_instance *m, double x, double v, double dF)
         /* convection: (V/d) (dw0/dxi + dC/dxi q), dC/dxi = dlam (C_j+1 - C_j) */
         const double conv = dlam * ((f->w0[j + 1] - f->w0[j]) + (y1 - y0));
         double dms;
-        const double ms = moving_static(f, xi, v, &dms);
+        const double ms = moving_static(m, xi, v, &dms);
         m->d.disp = w0 + ms + ((1.0 - lam) * y0 + lam * y1);
         m->d.vel = rate + v / f->bay * (conv + dms);
     }
@@ -176,6 +189,7 @@ static void activate(rt_instance *m, int pad_index)
 {
     const rt_bay_fit *f = &RT_BAY_FITS[pad_index];
     m->fit = f;
+    m->ms_v = NAN;   /* the moving static load's coefficients are the new fit's */
     for (int j = 0; j < f->n_knots; j++) {
         const double *C = f->C[j];
         m->CB[j] = 0.0;

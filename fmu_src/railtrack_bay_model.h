@@ -103,6 +103,8 @@ typedef struct {
     double CA[RT_MAX_KNOTS][RT_NX];    /* C_j A per knot */
     rt_coeffs cache[RT_CACHE];
     int cache_next;
+    double ms_v;                       /* |speed| of ms_c, m/s (NaN: none yet) */
+    double ms_c[RT_MS_HARM][2];        /* the moving static load's coefficients at ms_v, m */
     int me;
     rt_log_fn log;
     void *log_ctx;

@@ -245,6 +245,27 @@ def test_rolled_at_constant_force_the_fmu_adds_the_moving_static_load(fits, movi
     assert np.abs(w - want).max() < 1e-15 * want.max()
 
 
+@pytest.mark.parametrize("kind", ["native", "python"])
+def test_a_change_of_speed_in_one_run_takes_the_new_speeds_coefficients(fits, moving_fmus,
+                                                                        kind, tmp_path):
+    """One instance rolled at 150, then −150, 13 and again 150 km/h (the FMUs keep the last
+    speed's coefficients): each stretch is ``w0 + δ`` of its own speed. Measured: round-off."""
+    md, folder = read_model_description(str(moving_fmus[kind])), extract(
+        str(moving_fmus[kind]), str(tmp_path / kind))
+    trk = Bay({kind: (md, folder)}, kind)
+    h, x, err = 2e-4, 0.3, []
+    for kmh in (150.0, -150.0, 13.0, 150.0):
+        V = kmh / 3.6
+        for _ in range(20):
+            w = trk.step(h, Q, position=x, speed=V)[0]
+            x += V * h
+            want = fits.static_deflection(np.array([x / fits.bay % 1]))[0] + _delta(
+                np.array([x]), V)[0]
+            err.append(abs(w - want) / want)
+    trk.close()
+    assert max(err) < 1e-15, max(err)
+
+
 @pytest.mark.parametrize("V", [40.0, -40.0])
 def test_velocity_includes_the_moving_static_loads_convection(moving_fmus, tmp_path, V):
     """``rail_velocity`` integrated over a run at constant force and speed gives the change

@@ -315,6 +315,38 @@ sys.exit(railtrack.cli.main(sys.argv[1:]))
 """
 
 
+def _import_failed_by_ctrl_c():
+    """What Ctrl-C inside a C extension's import raises: an ImportError a few links down
+    the chain from the KeyboardInterrupt (seen once under load, during the parser's
+    imports)."""
+    try:
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as ki:
+            raise ImportError("numpy.core.multiarray failed to import") from ki
+    except ImportError:
+        raise ImportError("initialization failed")
+
+
+@pytest.mark.parametrize("where", ["parser", "command"])
+def test_2_ctrl_c_in_an_extensions_import_is_an_interrupt(capsys, monkeypatch, where):
+    """An import that Ctrl-C broke, in the parser's imports or in a command's lazy ones:
+    exit 130, 'railtrack: interrupted', no traceback (before: exit 1 and a traceback when
+    the ImportError was not the KeyboardInterrupt's direct successor, or came from the
+    parser). Any other ImportError still propagates."""
+    import railtrack.cli as cli
+    if where == "parser":
+        monkeypatch.setattr(cli, "build_parser", lambda: _import_failed_by_ctrl_c())
+    else:
+        monkeypatch.setattr(cli, "_check_extras", lambda args: _import_failed_by_ctrl_c())
+    assert cli.main(["equilibrium", "--pad", "medium"]) == 130
+    assert capsys.readouterr().err.strip().splitlines()[-1] == "railtrack: interrupted"
+    monkeypatch.setattr(cli, "build_parser", lambda: (_ for _ in ()).throw(
+        ImportError("no such module")))
+    with pytest.raises(ImportError, match="no such module"):
+        cli.main(["equilibrium"])
+
+
 @pytest.mark.parametrize("kind", ["python", "native"])
 def test_2_ctrl_c_during_simulate_is_a_clean_interrupt(tmp_path, kind):
     """SIGINT at several moments of a run through the FMU: exit 130, 'railtrack:

@@ -50,11 +50,25 @@ def _check_extras(args):
             need(module, f"'railtrack {args.command}'")  # raises MissingExtraError
 
 
+def _by_ctrl_c(exc):
+    """Whether ``exc`` or an exception in its chain is a KeyboardInterrupt: Ctrl-C inside a C
+    extension's import surfaces as an ImportError, possibly a few links down."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
 def main(argv=None):
     try:  # the parser imports the option tables of several layers
         parser = build_parser()
         args = parser.parse_args(argv)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, ImportError) as exc:
+        if not _by_ctrl_c(exc):
+            raise
         print("railtrack: interrupted", file=sys.stderr)
         return 130
     try:
@@ -70,7 +84,7 @@ def main(argv=None):
         print(f"railtrack: error: {msg}", file=sys.stderr)
         return 2
     except ImportError as exc:  # Ctrl-C inside a C extension's import surfaces as this
-        if not isinstance(exc.__cause__ or exc.__context__, KeyboardInterrupt):
+        if not _by_ctrl_c(exc):
             raise
         print("railtrack: interrupted", file=sys.stderr)
         return 130

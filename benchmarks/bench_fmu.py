@@ -281,6 +281,14 @@ def main():
                                                     "medium@55000@0"),
                 "native FMI 2.0, scheduled 2 Hz": host_bench(exe, str(paths["native"]), 2,
                                                              "medium@100000@2")}
+        # two wheels at 2.5 m (the stored load grid): fixed load, and each wheel following
+        # its own load (every grid fit's blocks; port 1 driven, port 2 held)
+        bogie = str(build_fmus(Path(tmp) / "bogie", kinds=("native",),
+                               positions=(0.0, -2.5))["native"])
+        vr = {v.name: v.valueReference for v in read_model_description(bogie).modelVariables}
+        host["2 wheels native FMI 2.0, 50 kN"] = host_bench(exe, bogie, 2, "medium@50000@0")
+        host["2 wheels native FMI 2.0, scheduled 2 Hz"] = host_bench(
+            exe, bogie, 2, f"medium@50000@2@{vr['load_filter_frequency']}")
     print(f"load average after:  {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     empty, np_step = (res["baselines"][k][0] for k in ("empty Python loop",
                                                         "in-process numpy step"))
@@ -313,6 +321,9 @@ def main():
         met = [v for v, r in res[g].items() if r[0] <= 3.0]
         print(f"goal <= 3 us through fmpy, {g}: "
               f"{'met by ' + ', '.join(met) if met else 'not met'}")
+    fixed, sched = (host[f"2 wheels native FMI 2.0, {k}"][0] for k in ("50 kN",
+                                                                       "scheduled 2 Hz"))
+    print(f"2 wheels in the C host: load following / fixed load {sched / fixed:.1f} x")
     print(f"goal <= 0.2 us in the C host: "
           f"{'met' if host['native FMI 2.0'][0] <= 0.2 else 'not met'}")
 

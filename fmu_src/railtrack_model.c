@@ -315,7 +315,7 @@ static void activate(rt_instance *m)
     }
     F = equal ? L[0] : F / RT_NP;   /* the dynamics: the common load at the mean */
     m->pad = pad;
-    m->scheduled = RT_NP == 1 && m->d.filter_hz > 0.0;
+    m->scheduled = m->d.filter_hz > 0.0;
     m->wc = m->scheduled ? 2.0 * acos(-1.0) * m->d.filter_hz : 0.0;   /* rad/s */
     if (m->scheduled) {
         m->first = pad->first;
@@ -466,11 +466,10 @@ int rt_select(rt_instance *m)
                m->d.filter_hz, RT_FILTER_MAX);
         return RT_ERROR;
     }
-    if (RT_NP > 1 && m->d.filter_hz > 0.0) {
+    if (RT_NP > 1 && m->d.filter_hz > 0.0 && pad->count < 2) {
         rt_log(m, RT_ERROR, "logStatusError",
-               "load_filter_frequency = %g Hz: the multi-port native FMUs serve only 0 (the "
-               "model at the static loads); the PythonFMU has each wheel follow its own load",
-               m->d.filter_hz);
+               "load_filter_frequency = %g Hz: this multi-port FMU was built without a load "
+               "grid (its fixed load only); allowed: 0", m->d.filter_hz);
         return RT_ERROR;
     }
 #if RT_NXF == 0
@@ -478,8 +477,8 @@ int rt_select(rt_instance *m)
         rt_log(m, RT_ERROR, "logStatusError",
                "load_filter_frequency = %g Hz: model exchange supports only 0 (the fixed-load "
                "model at static_load); the load-scheduled model is co-simulation only in this "
-               "build (build-fmu --model-exchange-load-filter builds it into model exchange)",
-               m->d.filter_hz);
+               "build%s", m->d.filter_hz, RT_NP == 1 ? " (build-fmu --model-exchange-load-"
+               "filter builds it into model exchange)" : " (every multi-port build)");
         return RT_ERROR;
     }
 #endif
@@ -508,8 +507,10 @@ int rt_select(rt_instance *m)
         || memcmp(m->key_loads, m->d.loads, sizeof m->key_loads) || !m->pad) {
         activate(m);
         memset(m->d.x, 0, sizeof m->d.x);
-        m->d.xf[0] = F;
-        m->d.xf[1] = 0.0;
+        for (int p = 0; p < RT_NP; p++) {   /* each filter at rest at its wheel's load */
+            m->d.xf[2 * p] = m->F[p];
+            m->d.xf[2 * p + 1] = 0.0;
+        }
         m->d.warned = 0;
     }
     if (m->scheduled)
@@ -622,13 +623,12 @@ static const rt_coeffs *coeffs(rt_instance *m, double h)
         c->E[k][1] = ez.im;
         if (m->scheduled) {
             cplx zn = {(b->a + wc) * h, -b->b * h}, en;   /* nu = mu + wc */
-            cplx beta = {b->B1[0], b->two ? b->B2[0] : 0.0}, ph[RT_SER];
+            cplx ph[RT_SER];
             double hk = h;
             phi_series(z, phi, ph);
             for (int j = 0; j < RT_SER; j++) {   /* Taylor terms of F - Fm: phi of mu h */
-                cplx g = cmul(beta, ph[j]);
-                c->S[k][j][0] = g.re * hk;
-                c->S[k][j][1] = g.im * hk;
+                c->S[k][j][0] = ph[j].re * hk;
+                c->S[k][j][1] = ph[j].im * hk;
                 hk *= h;
             }
             if (zn.re > RT_FILTER_GONE) {
@@ -707,56 +707,106 @@ static int check_step(rt_instance *m, double t, double h)
     return RT_OK;
 }
 
-/* scheduled outputs at the current Fm: w0(Fm) + sum_i lam_i y_i, and the velocity
- * w0'(Fm) Fm' + sum_i lam_i C_i (A_i x_i + B_i (F - Fm)) */
+/* scheduled outputs at the filtered loads Fm_p: the blend's weights at their mean (one
+ * port: Fm itself), w_p = w0_p + sum_i lam_i C_i[p] x_i and the velocity
+ * dw0_p/dt + sum_i lam_i C_i[p] (A_i x_i + B_i (F - Fm)); w0_p: the static curve (several
+ * ports: wheel_deflections at the Fm_p, its rate by the static matrix at the mean) */
 static void sched_outputs(rt_instance *m)
 {
     const rt_pad *pad = m->pad;
-    double lam, slope, y[2] = {0.0, 0.0}, v[2] = {0.0, 0.0}, u, w0;
-    const double Fm = m->d.xf[0];
-    int j = blend(pad, Fm, &lam), k;
+    double lam, y[2][RT_NP], v[2][RT_NP], u[RT_NP], w0[RT_NP], dw0[RT_NP], Fm = 0.0;
+    int j, k;
+    for (int p = 0; p < RT_NP; p++) {
+        Fm += m->d.xf[2 * p];
+        u[p] = m->d.u[0][p] - m->d.xf[2 * p];
+        y[0][p] = y[1][p] = v[0][p] = v[1][p] = 0.0;
+    }
+    Fm = RT_NP == 1 ? m->d.xf[0] : Fm / RT_NP;
+    j = blend(pad, Fm, &lam);
     for (k = 0; k < m->n_blk && m->blk[k].model < j; k++)
         ;
     for (; k < m->n_blk && m->blk[k].model <= j + 1; k++) {
         const rt_blk *e = &m->blk[k];
         const int s = e->model - j, i = e->i;
-        y[s] += e->b->C1[0] * m->d.x[i];
-        v[s] += e->CA[0][0] * m->d.x[i];
-        if (e->b->two) {
-            y[s] += e->b->C2[0] * m->d.x[i + 1];
-            v[s] += e->CA[0][1] * m->d.x[i + 1];
+        for (int p = 0; p < RT_NP; p++) {
+            y[s][p] += e->b->C1[p] * m->d.x[i];
+            v[s][p] += e->CA[p][0] * m->d.x[i];
+            if (e->b->two) {
+                y[s][p] += e->b->C2[p] * m->d.x[i + 1];
+                v[s][p] += e->CA[p][1] * m->d.x[i + 1];
+            }
         }
     }
-    u = m->d.u[0][0] - Fm;
-    w0 = static_curve(pad, Fm, 0, &slope);
-    m->d.disp[0] = w0 + ((1.0 - lam) * y[0] + lam * y[1]);
-    m->d.vel[0] = slope * m->d.xf[1]
-        + (1.0 - lam) * (v[0] + m->CB[j][0][0] * u)
-        + lam * (pad->count > 1 ? v[1] + m->CB[j + 1][0][0] * u : 0.0);
+#if RT_NP > 1
+    {
+        double Fb[RT_NP], S[RT_NP][RT_NP];
+        for (int p = 0; p < RT_NP; p++)
+            Fb[p] = m->d.xf[2 * p];
+        wheel_deflections(pad, Fb, w0);
+        static_matrix(pad, Fm, S);
+        for (int p = 0; p < RT_NP; p++) {
+            dw0[p] = 0.0;
+            for (int q = 0; q < RT_NP; q++)
+                dw0[p] += S[p][q] * m->d.xf[2 * q + 1];
+        }
+    }
+#else
+    {
+        double slope;
+        w0[0] = static_curve(pad, Fm, 0, &slope);
+        dw0[0] = slope * m->d.xf[1];
+    }
+#endif
+    for (int p = 0; p < RT_NP; p++) {
+        double f0 = 0.0, f1 = 0.0;
+        for (int q = 0; q < RT_NP; q++) {
+            f0 += m->CB[j][p][q] * u[q];
+            f1 += pad->count > 1 ? m->CB[j + 1][p][q] * u[q] : 0.0;
+        }
+        m->d.disp[p] = w0[p] + ((1.0 - lam) * y[0][p] + lam * y[1][p]);
+        m->d.vel[p] = dw0[p] + (1.0 - lam) * (v[0][p] + f0)
+            + lam * (pad->count > 1 ? v[1][p] + f1 : 0.0);
+    }
 }
 
 static void sched_end(rt_instance *m, double h);
 
-/* the scheduled step under a force cubic by the Taylor series of e = F - Fm (wc h small) */
+/* the scheduled step under force cubics by the Taylor series of e_p = F_p - Fm_p (wc h
+ * small): z(h) = e^{mu h} z(0) + sum_p beta_p sum_m e_pm h^{m+1} phi_{m+1}(mu h) */
 static int sched_series(rt_instance *m, const rt_coeffs *c, double h)
 {
     const double wc = m->wc;
-    double u[RT_SER], f[RT_SER + 1], e[RT_SER], fm = 0.0, dfm = 0.0, hm = 1.0;
-    for (int j = 0; j < RT_SER; j++)
-        u[j] = j < 4 ? m->d.u[j][0] : 0.0;
-    f[0] = m->d.xf[0];
-    f[1] = m->d.xf[1];
-    for (int j = 0; j + 2 <= RT_SER; j++)
-        f[j + 2] = wc * wc * (u[j] - f[j]) - 2.0 * wc * f[j + 1];
-    for (int j = 0; j < RT_SER; j++)
-        e[j] = u[j] - f[j];
+    double f[RT_NP][RT_SER + 1], e[RT_NP][RT_SER];
+    for (int p = 0; p < RT_NP; p++) {
+        double fm = 0.0, dfm = 0.0, hm = 1.0;
+        f[p][0] = m->d.xf[2 * p];
+        f[p][1] = m->d.xf[2 * p + 1];
+        for (int j = 0; j + 2 <= RT_SER; j++)
+            f[p][j + 2] = wc * wc * ((j < 4 ? m->d.u[j][p] : 0.0) - f[p][j])
+                - 2.0 * wc * f[p][j + 1];
+        for (int j = 0; j < RT_SER; j++)
+            e[p][j] = (j < 4 ? m->d.u[j][p] : 0.0) - f[p][j];
+        for (int j = 0; j < RT_SER; j++) {   /* Fm(h), Fm'(h) by their Taylor series */
+            fm += f[p][j] * hm;
+            dfm += f[p][j + 1] * hm;
+            hm *= h / (double)(j + 1);
+        }
+        m->d.xf[2 * p] = fm;
+        m->d.xf[2 * p + 1] = dfm;
+    }
     for (int k = 0; k < m->n_blk; k++) {
         const rt_blk *b = &m->blk[k];
         const int i = b->i;
         double g1 = 0.0, g2 = 0.0;
-        for (int j = RT_SER - 1; j >= 0; j--) {   /* smallest terms first */
-            g1 += c->S[k][j][0] * e[j];
-            g2 += c->S[k][j][1] * e[j];
+        for (int p = 0; p < RT_NP; p++) {
+            const double b1 = b->b->B1[p], b2 = b->b->two ? b->b->B2[p] : 0.0;
+            double s1 = 0.0, s2 = 0.0;
+            for (int j = RT_SER - 1; j >= 0; j--) {   /* smallest terms first */
+                s1 += c->S[k][j][0] * e[p][j];
+                s2 += c->S[k][j][1] * e[p][j];
+            }
+            g1 += b1 * s1 - b2 * s2;
+            g2 += b1 * s2 + b2 * s1;
         }
         if (b->b->two) {
             double x1 = m->d.x[i], x2 = m->d.x[i + 1];
@@ -766,43 +816,61 @@ static int sched_series(rt_instance *m, const rt_coeffs *c, double h)
             m->d.x[i] = c->E[k][0] * m->d.x[i] + g1;
         }
     }
-    for (int j = 0; j < RT_SER; j++) {   /* Fm(h), Fm'(h) by their Taylor series */
-        fm += f[j] * hm;
-        dfm += f[j + 1] * hm;
-        hm *= h / (double)(j + 1);
-    }
-    m->d.xf[0] = fm;
-    m->d.xf[1] = dfm;
     sched_end(m, h);
     return RT_OK;
 }
 
+/* the scheduled step, each port's e_p = F_p - Fm_p in closed form: the quadratic
+ * p0 + p1 s + p2 s^2 solving (D + wc)^2 e = F'' + 2 wc F' (0 for a held force), minus
+ * (d0 + q s) e^{-wc s} */
 static int sched_step(rt_instance *m, double h)
 {
     const rt_coeffs *c = coeffs(m, h);
     const double wc = m->wc;
-    const double u0 = m->d.u[0][0], u1 = m->d.u[1][0], u2 = m->d.u[2][0], u3 = m->d.u[3][0];
-    const int cubic = u1 != 0.0 || u2 != 0.0 || u3 != 0.0;
-    /* e = F - Fm: the quadratic p0 + p1 s + p2 s^2 solving (D + wc)^2 e = F'' + 2 wc F'
-     * (0 for a held force), minus (d0 + q s) e^{-wc s} */
-    const double p2 = cubic ? u3 / wc : 0.0;
-    const double p1 = cubic ? (2.0 * wc * u2 - 3.0 * u3) / (wc * wc) : 0.0;
-    const double p0 = cubic ? (u2 + 2.0 * wc * u1 - 2.0 * p2 - 2.0 * wc * p1) / (wc * wc) : 0.0;
-    const double d0 = m->d.xf[0] - u0 + p0, v0 = m->d.xf[1];
-    const double q = v0 - u1 + p1 + wc * d0;
-    const double F1 = u0 + h * (u1 + h * (0.5 * u2 + h * u3 / 6.0));   /* F, F' at the end */
-    const double dF1 = u1 + h * (u2 + 0.5 * h * u3);
-    double xf0 = m->d.xf[0], xf1 = v0;
+    double P0[RT_NP], P1[RT_NP], P2[RT_NP], D0[RT_NP], Q[RT_NP];
+    int cubic = 0;
+    for (int p = 0; p < RT_NP; p++)
+        cubic = cubic || m->d.u[1][p] != 0.0 || m->d.u[2][p] != 0.0 || m->d.u[3][p] != 0.0;
     if (cubic && wc * h < RT_SER_WCH)
         return sched_series(m, c, h);
+    for (int p = 0; p < RT_NP; p++) {
+        const double u0 = m->d.u[0][p], u1 = m->d.u[1][p], u2 = m->d.u[2][p];
+        const double u3 = m->d.u[3][p];
+        const double p2 = cubic ? u3 / wc : 0.0;
+        const double p1 = cubic ? (2.0 * wc * u2 - 3.0 * u3) / (wc * wc) : 0.0;
+        const double p0 = cubic ? (u2 + 2.0 * wc * u1 - 2.0 * p2 - 2.0 * wc * p1) / (wc * wc)
+                                : 0.0;
+        const double d0 = m->d.xf[2 * p] - u0 + p0, v0 = m->d.xf[2 * p + 1];
+        const double q = v0 - u1 + p1 + wc * d0;
+        const double F1 = u0 + h * (u1 + h * (0.5 * u2 + h * u3 / 6.0));   /* F, F' at the end */
+        const double dF1 = u1 + h * (u2 + 0.5 * h * u3);
+        P0[p] = p0, P1[p] = p1, P2[p] = p2, D0[p] = d0, Q[p] = q;
+        /* the filter: Fm = F - e, Fm' = F' - e' at the end */
+        if (c->ef == 0.0) {   /* q h may overflow */
+            m->d.xf[2 * p] = F1 - (p0 + h * (p1 + h * p2));
+            m->d.xf[2 * p + 1] = dF1 - (p1 + h * (2.0 * p2));   /* h (2 p2): 2 h overflows
+                                                                 * near the largest double */
+        } else {
+            m->d.xf[2 * p] = F1 - (p0 + h * (p1 + h * p2)) + (d0 + q * h) * c->ef;
+            m->d.xf[2 * p + 1] = dF1 - (p1 + h * (2.0 * p2)) + (q - wc * (d0 + q * h)) * c->ef;
+        }
+    }
     for (int k = 0; k < m->n_blk; k++) {
         const rt_blk *e = &m->blk[k];
         const int i = e->i;
-        double g1 = c->G[k][0][0][0] * d0 + c->G[k][0][1][0] * q;
-        double g2 = c->G[k][0][0][1] * d0 + c->G[k][0][1][1] * q;
-        if (cubic) {
-            g1 -= c->S[k][0][0] * p0 + c->S[k][1][0] * p1 + c->S[k][2][0] * 2.0 * p2;
-            g2 -= c->S[k][0][1] * p0 + c->S[k][1][1] * p1 + c->S[k][2][1] * 2.0 * p2;
+        double g1 = 0.0, g2 = 0.0;
+        for (int p = 0; p < RT_NP; p++) {
+            g1 += c->G[k][p][0][0] * D0[p] + c->G[k][p][1][0] * Q[p];
+            g2 += c->G[k][p][0][1] * D0[p] + c->G[k][p][1][1] * Q[p];
+            if (cubic) {
+                const double b1 = e->b->B1[p], b2 = e->b->two ? e->b->B2[p] : 0.0;
+                const double s1 = c->S[k][0][0] * P0[p] + c->S[k][1][0] * P1[p]
+                    + c->S[k][2][0] * 2.0 * P2[p];
+                const double s2 = c->S[k][0][1] * P0[p] + c->S[k][1][1] * P1[p]
+                    + c->S[k][2][1] * 2.0 * P2[p];
+                g1 -= b1 * s1 - b2 * s2;
+                g2 -= b1 * s2 + b2 * s1;
+            }
         }
         if (e->b->two) {
             double x1 = m->d.x[i], x2 = m->d.x[i + 1];
@@ -812,35 +880,40 @@ static int sched_step(rt_instance *m, double h)
             m->d.x[i] = c->E[k][0] * m->d.x[i] - g1;
         }
     }
-    /* the filter: Fm = F - e, Fm' = F' - e' at the end */
-    if (c->ef == 0.0) {   /* q h may overflow */
-        xf0 = F1 - (p0 + h * (p1 + h * p2));
-        xf1 = dF1 - (p1 + h * (2.0 * p2));   /* h (2 p2): 2 h overflows near the largest double */
-    } else {
-        xf0 = F1 - (p0 + h * (p1 + h * p2)) + (d0 + q * h) * c->ef;
-        xf1 = dF1 - (p1 + h * (2.0 * p2)) + (q - wc * (d0 + q * h)) * c->ef;
-    }
-    m->d.xf[0] = xf0;
-    m->d.xf[1] = xf1;
     sched_end(m, h);
     return RT_OK;
 }
 
-/* outputs at the end of a scheduled step (their direct term: the force there) and the
+/* outputs at the end of a scheduled step (their direct term: the forces there) and the
  * out-of-range warning */
 static void sched_end(rt_instance *m, double h)
 {
     const rt_pad *pad = m->pad;
-    const double u0 = m->d.u[0][0], u1 = m->d.u[1][0], u2 = m->d.u[2][0], u3 = m->d.u[3][0];
-    m->d.u[0][0] = u0 + h * (u1 + h * (0.5 * u2 + h * u3 / 6.0));
+    double u0[RT_NP];
+    for (int p = 0; p < RT_NP; p++) {
+        const double u1 = m->d.u[1][p], u2 = m->d.u[2][p], u3 = m->d.u[3][p];
+        u0[p] = m->d.u[0][p];
+        m->d.u[0][p] = u0[p] + h * (u1 + h * (0.5 * u2 + h * u3 / 6.0));
+    }
     sched_outputs(m);
-    m->d.u[0][0] = u0;
-    if (!m->d.warned && (m->d.xf[0] < pad->load_min || m->d.xf[0] > pad->load_max)) {
-        m->d.warned = 1;
-        rt_log(m, RT_WARNING, "logStatusWarning",
-               "load-scheduled: the filtered load %.6g N at t = %.9g s left the range pad "
-               "'%s' serves (%.6g to %.6g N): the blend stays at the end fit (warned once)",
-               m->d.xf[0], m->d.time + h, pad->pad, pad->load_min, pad->load_max);
+    for (int p = 0; p < RT_NP; p++) {
+        const double Fm = m->d.xf[2 * p];
+        m->d.u[0][p] = u0[p];
+        if (!m->d.warned && (Fm < pad->load_min || Fm > pad->load_max)) {
+            m->d.warned = 1;
+            if (RT_NP == 1)
+                rt_log(m, RT_WARNING, "logStatusWarning",
+                       "load-scheduled: the filtered load %.6g N at t = %.9g s left the range "
+                       "pad '%s' serves (%.6g to %.6g N): the blend stays at the end fit "
+                       "(warned once)", Fm, m->d.time + h, pad->pad, pad->load_min,
+                       pad->load_max);
+            else
+                rt_log(m, RT_WARNING, "logStatusWarning",
+                       "load-scheduled: the filtered load %.6g N of wheel %d at t = %.9g s "
+                       "left the range pad '%s' serves (%.6g to %.6g N): the blend stays at "
+                       "the end fit and the static curve is extended linearly (warned once)",
+                       Fm, p + 1, m->d.time + h, pad->pad, pad->load_min, pad->load_max);
+        }
     }
 }
 
@@ -1022,7 +1095,7 @@ void rt_state_nominals(const rt_instance *m, double *x)
         x[i] = i < RT_NXM ? 1.0 : m->d.static_load;
 }
 
-/* scheduled (one wheel): every grid fit on e = F - Fm, the filter
+/* scheduled: every grid fit on e_p = F_p - Fm_p, each port's filter
  * Fm'' = wc^2 (F - Fm) - 2 wc Fm' (the co-simulation's model, railtrack_model.h) */
 void rt_derivatives(const rt_instance *m, double *dx)
 {
@@ -1036,12 +1109,13 @@ void rt_derivatives(const rt_instance *m, double *dx)
         return;
 #endif
     for (int p = 0; p < RT_NP; p++)
-        u0[p] = m->d.u[0][p] - (m->scheduled ? m->d.xf[0] : m->F[p]);
-#if RT_NXF == 2
-    if (m->scheduled) {
-        dx[RT_NX - 2] = m->d.xf[1];
-        dx[RT_NX - 1] = m->wc * (m->wc * u0[0] - 2.0 * m->d.xf[1]);
-    }
+        u0[p] = m->d.u[0][p] - (m->scheduled ? m->d.xf[2 * p] : m->F[p]);
+#if RT_NXF > 0
+    if (m->scheduled)
+        for (int p = 0; p < RT_NP; p++) {
+            dx[RT_NXM + 2 * p] = m->d.xf[2 * p + 1];
+            dx[RT_NXM + 2 * p + 1] = m->wc * (m->wc * u0[p] - 2.0 * m->d.xf[2 * p + 1]);
+        }
 #endif
     for (int k = 0; k < m->n_blk; k++) {
         const rt_block *b = m->blk[k].b;

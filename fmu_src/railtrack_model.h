@@ -20,9 +20,12 @@
  *     w0_p = w0_p(F_p) + sum_q (S_pq(F_p) + S_pq(Fm)) / 2 (F_q - F_p)
  * with S the blend's static matrix at a common load (fmu_src/railtrack_fmu.py, _LoadGrid).
  *
- * Load-scheduled co-simulation (load_filter_frequency f_c > 0, one wheel, railtrack.scheduled):
+ * Load-scheduled co-simulation (load_filter_frequency f_c > 0, railtrack.scheduled):
  * Fm, the contact force F through the critically damped filter Fm'' = wc^2 (F - Fm) - 2 wc Fm',
  * wc = 2 pi f_c; every grid fit i of the pad driven by F - Fm; w = w0(Fm) + sum_i lam_i(Fm) y_i.
+ * Several wheels (fmu_src/railtrack_fmu.py, _Scheduled): one filter per port, every grid fit
+ * driven by each port's F_p - Fm_p, the weights at the mean of the Fm_p, w0_p the per-wheel
+ * static rule below at the Fm_p; each port's F_p - Fm_p steps as one wheel's does.
  * With F held over a step, F - Fm = -(d0 + q s) e^{-wc s} (d0 = Fm(0) - F, q = Fm'(0) + wc d0),
  * so a block steps in closed form again:
  *     z(h) = e^{mu h} z(0) - beta e^{-wc h} (d0 h phi_1(nu h) + q h^2 phi_2(nu h)),  nu = mu + wc.
@@ -33,7 +36,8 @@
  * above it the quadratic particular solution of (D + wc)^2 e = F'' + 2 wc F' plus the
  * transient (d0' + q' s) e^{-wc s} in closed form (which cancel badly for small wc h).
  *
- * Built with the load filter in model exchange (RT_NXF = 2, one wheel; else refused), model
+ * Built with the load filter in model exchange (RT_NXF = 2, one wheel; else, and with several
+ * wheels, refused), model
  * exchange runs the same load-scheduled model as a continuous-time parameter-varying state
  * equation: states every grid fit's modal states, then Fm and Fm', x_i' = A_i x_i + B_i (F - Fm), the filter's equation above, the outputs those of
  * the co-simulation (sched_outputs). The fixed-load model uses the blend's states only (the
@@ -82,7 +86,7 @@ enum {
     /* several wheels: static_load[j], j = 1..N (after the states: earlier references kept) */
     RT_VR_WHEEL_LOAD = RT_VR_END,
     RT_VR_LAST = RT_VR_END + (RT_NP > 1 ? RT_NP : 0),
-    RT_VR_PORT_FILTER = RT_VR_LAST  /* several wheels: load_filter_frequency (0 only here) */
+    RT_VR_PORT_FILTER = RT_VR_LAST  /* several wheels: load_filter_frequency */
 };
 
 /* what a port variable is: 0..3 the force and its rates (index into rt_data.u) */
@@ -111,8 +115,9 @@ typedef struct {
      * terms beta e^{-wc h} h^{k+1} phi_{k+1}(nu h) of the filter's deviation */
     double G[RT_NB_ALL][RT_NP][4][2];
     double ef;                         /* scheduled: e^{-wc h} */
-    /* scheduled, one port: beta h^{m+1} phi_{m+1}(mu h), m = 0..RT_SER-1: the response to
-     * the Taylor terms of F - Fm under a force cubic */
+    /* scheduled: h^{m+1} phi_{m+1}(mu h), m = 0..RT_SER-1 (times a port's beta: the response
+     * to the Taylor terms of its F - Fm under a force cubic; without beta, so that several
+     * ports share it) */
     double S[RT_NB_ALL][RT_SER][2];
 } rt_coeffs;
 
@@ -130,7 +135,8 @@ typedef struct {
     double u[4][RT_NP];                /* contact force (total, N) and its rates 1..3, per port */
     double x[RT_NX_ALL];               /* fixed load: lower neighbour's states, then upper's;
                                         * scheduled: every grid fit's, increasing load */
-    double xf[2];                      /* scheduled: filtered load Fm (N) and Fm' (N/s) */
+    double xf[2 * RT_NP];              /* scheduled: filtered load Fm (N) and Fm' (N/s), per
+                                        * port (Fm_1, Fm_1', Fm_2, ...) */
     double time;
     double disp[RT_NP], vel[RT_NP];    /* outputs at `time`, per port */
 } rt_data;

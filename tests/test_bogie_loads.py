@@ -9,6 +9,8 @@ matrix passivity test at every checked load, the receptance matrix of the
 piecewise-homogeneous track (``bogie_receptance``, itself checked against transfer matrices
 in ``test_multiwheel.py``).
 """
+import shutil
+
 import numpy as np
 import pytest
 from fmpy import extract, read_model_description
@@ -18,6 +20,7 @@ from railtrack.fmu.build import build_fmus
 from railtrack.frequency.multiwheel import bogie_equilibrium_of, bogie_receptance, wheel_positions
 from railtrack.statespace.bogieloadfits import (BogieLoadFits, bogie_dense_check,
                                                 read_bogie_load_fits)
+from fmu_driver import host  # noqa: F401 (fixture: the C host)
 from reference import fd_equilibrium_line, fd_wheel_deflections
 
 W0_TOL = 1e-6  # measured 6.5e-8 at 50 kN, 1.9e-7 midway (the Hermite static curve)
@@ -405,8 +408,9 @@ def test_model_exchange_at_per_wheel_loads_is_the_mean_load_model_about_each_loa
     assert np.any(ref != 0) and np.max(np.abs(dx - ref)) <= 1e-12 * np.max(np.abs(ref))
 
 
-def test_each_wheel_follows_its_own_load_with_the_load_filter(unzipped, params):
-    """Load following in the multi-port PythonFMU (``load_filter_frequency`` = 2 Hz): wheel
+@pytest.mark.parametrize("kind", ["python", "native", "native3"])
+def test_each_wheel_follows_its_own_load_with_the_load_filter(unzipped, params, kind):
+    """Load following in the multi-port FMUs (``load_filter_frequency`` = 2 Hz): wheel
     1 ramps 50 → 40 kN over 4 s while wheel 2 stays at 45 kN, through the force inputs
     (the Taylor cubic of the ramp, h = 2 ms); each ``rail_displacement[j]`` against the
     multi-wheel equilibrium under the two loads of that instant (the exact piecewise-affine
@@ -422,8 +426,8 @@ def test_each_wheel_follows_its_own_load_with_the_load_filter(unzipped, params):
     runs = {}
     for f_filter in (2.0, 0.0):
         from fmu_driver import Instance
-        s = Instance(unzipped, "python", {"static_load[1]": 50e3, "static_load[2]": 45e3,
-                                          "load_filter_frequency": f_filter})
+        s = Instance(unzipped, kind, {"static_load[1]": 50e3, "static_load[2]": 45e3,
+                                      "load_filter_frequency": f_filter})
         names = [f"{k}[{j}]" for k in ("contact_force", "contact_force_rate") for j in (1, 2)]
         out, t = [], 0.0
         for k in range(n):
@@ -444,7 +448,7 @@ def test_each_wheel_follows_its_own_load_with_the_load_filter(unzipped, params):
         worst = max(worst, float(np.max(np.abs(runs[2.0][k] / ref - 1))))
     end = solve_bogie_equilibrium(v.law, params.EI, X, load(T)[0], w_limit=v.w_limit).w0
     frozen = float(np.max(np.abs(runs[0.0][-1] / end - 1)))
-    print(f"bogie load following 2 Hz: worst {worst:.2e} against the equilibrium at 12 "
+    print(f"{kind}: bogie load following 2 Hz: worst {worst:.2e} against the equilibrium at 12 "
           f"instants; without the filter {frozen:.2e} off at the end")
     assert worst <= 1e-3  # measured 3.0e-4
     assert frozen > 10 * worst  # the fixed-load model does not follow (5.9e-3)
@@ -468,18 +472,97 @@ def test_load_following_keeps_the_mean_load_dynamics(unzipped):
     assert err <= 1e-3
 
 
-@pytest.mark.parametrize("kind", ["native", "native3"])
-def test_native_multi_port_fmus_refuse_the_load_filter_naming_it(unzipped, kind, capfd):
-    """The native multi-port FMUs publish ``load_filter_frequency`` at the PythonFMU's value
-    reference and serve 0 only: 2 Hz fails exit-initialisation, the log saying so."""
+def _scheduled_run(unzipped, kind, h, n, cubic):
+    """``rail_displacement[j]``, ``rail_velocity[j]`` (n, 4) of a 2 Hz load-following run
+    from 50/45 kN: wheel 1 ramps down 2.5 kN/s plus a 30 Hz force of 2 kN, wheel 2 a 17 Hz
+    force of 1 kN, passed as Taylor cubics (``cubic``) or held over each step."""
     from fmu_driver import Instance
-    assert unzipped[kind][0].modelVariables and \
-        {v.name: v.valueReference for v in unzipped[kind][0].modelVariables}[
-            "load_filter_frequency"] == {v.name: v.valueReference for v in
-                                         unzipped["python"][0].modelVariables}[
-            "load_filter_frequency"]
-    Instance(unzipped, kind, {"load_filter_frequency": 0.0}).close()
+    s = Instance(unzipped, kind, {"static_load[1]": 50e3, "static_load[2]": 45e3,
+                                  "load_filter_frequency": 2.0})
+    w1, w2 = 2 * np.pi * 30.0, 2 * np.pi * 17.0
+    out = []
+    for k in range(n):
+        t = k * h
+        F = [50e3 - 2.5e3 * t + 2e3 * np.sin(w1 * t), 45e3 + 1e3 * np.sin(w2 * t)]
+        rates = [[-2.5e3 + 2e3 * w1 * np.cos(w1 * t), 1e3 * w2 * np.cos(w2 * t)],
+                 [-2e3 * w1 ** 2 * np.sin(w1 * t), -1e3 * w2 ** 2 * np.sin(w2 * t)],
+                 [-2e3 * w1 ** 3 * np.cos(w1 * t), -1e3 * w2 ** 3 * np.cos(w2 * t)]]
+        s.set("contact_force[1]", F[0])
+        s.set("contact_force[2]", F[1])
+        for r, stem in enumerate(("contact_force_rate", "contact_force_rate2",
+                                  "contact_force_rate3")):
+            for j in (0, 1):
+                s.set(f"{stem}[{j + 1}]", rates[r][j] if cubic else 0.0)
+        s.fmu.doStep(t, h)
+        out.append(s.get("rail_displacement[1]", "rail_displacement[2]", "rail_velocity[1]",
+                         "rail_velocity[2]"))
+    s.close()
+    return np.array(out)
+
+
+@pytest.mark.parametrize("kind", ["native", "native3"])
+@pytest.mark.parametrize("h, cubic", [(2e-4, True), (0.03, True), (2e-4, False)],
+                         ids=["cubic-series", "cubic-closed-form", "held"])
+def test_native_load_following_is_the_python_fmus_model(unzipped, kind, h, cubic):
+    """The native multi-port load-following step (closed-form phi functions, C) against
+    the PythonFMU's (the matrix exponential of filters, grid models and input polynomial):
+    both wheels' displacement and velocity over 0.6 s under ramps plus 17/30 Hz forces,
+    within 5e-11 of each column's largest dynamic value. The three paths of the C step: the
+    Taylor series of F - Fm (wc h = 0.0025), the closed form (wc h = 0.38) and a held
+    force."""
+    n = int(round(0.6 / h))
+    ref = _scheduled_run(unzipped, "python", h, n, cubic)
+    got = _scheduled_run(unzipped, kind, h, n, cubic)
+    scale = np.max(np.abs(ref - ref[0]), axis=0)
+    err = float(np.max(np.abs(got - ref) / scale))
+    print(f"{kind} h = {h:g} cubic={cubic}: native - python {err:.1e} of the largest value")
+    assert np.all(scale > 0) and err <= 5e-11  # measured 6.7e-12 (h = 0.03 s), 5e-13
+
+
+@pytest.mark.parametrize("kind", ["native", "native3"])
+def test_native_multi_port_model_exchange_refuses_the_load_filter_naming_it(unzipped, kind,
+                                                                           capfd):
+    """The native multi-port FMUs publish ``load_filter_frequency`` at the PythonFMU's value
+    reference; their model exchange serves 0 only: 2 Hz fails exit-initialisation there,
+    the log saying so (co-simulation follows the loads: above)."""
+    from fmpy.fmi2 import FMU2Model
+    from fmpy.fmi3 import FMU3Model
+    md, folder = unzipped[kind]
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    assert vr["load_filter_frequency"] == {v.name: v.valueReference for v in
+                                           unzipped["python"][0].modelVariables}[
+        "load_filter_frequency"]
+    v3 = kind == "native3"
+    m = (FMU3Model if v3 else FMU2Model)(
+        guid=md.guid, unzipDirectory=folder, modelIdentifier=md.modelExchange.modelIdentifier,
+        instanceName="me")
+    m.instantiate(loggingOn=True)
+    if v3:
+        m.setFloat64([vr["load_filter_frequency"]], [2.0])
+        m.enterInitializationMode(startTime=0.0)
+    else:
+        m.setupExperiment(startTime=0.0)
+        m.setReal([vr["load_filter_frequency"]], [2.0])
+        m.enterInitializationMode()
     with pytest.raises(Exception):
-        Instance(unzipped, kind, {"load_filter_frequency": 2.0}, logging=True)
+        m.exitInitializationMode()
+    m.freeInstance()
     log = "".join(capfd.readouterr())
-    assert "load_filter_frequency = 2 Hz: the multi-port native FMUs serve only 0" in log, log
+    assert "load_filter_frequency = 2 Hz: model exchange supports only 0" in log, log
+    assert "(every multi-port build)" in log, log
+
+
+@pytest.mark.skipif(not shutil.which("valgrind"), reason="valgrind not installed (.ci/run "
+                    "installs it)")
+@pytest.mark.parametrize("kind", ["native", "native3"])
+def test_valgrind_clean_load_following_with_several_wheels(unzipped, host, kind):
+    """The multi-port native FMU's load-following step (2 Hz, every grid fit's blocks, two
+    filters) through the C host's life cycle (steps, FMU state round trip, refusals, reset)
+    under valgrind: no error, no leak."""
+    from fmu_driver import run_host
+    vr = {v.name: v.valueReference for v in unzipped[kind][0].modelVariables}
+    res = run_host(host, unzipped, kind, f"{PAD}@50000@2@{vr['load_filter_frequency']}",
+                   "life", tool=["valgrind", "--error-exitcode=3", "--leak-check=full",
+                                 "--errors-for-leak-kinds=definite,indirect,possible"])
+    assert res.returncode == 0 and "life ok" in res.stdout, res.stderr[-3000:]
+    assert "ERROR SUMMARY: 0 errors" in res.stderr

@@ -4,7 +4,8 @@ entering as its own free mass's motion and the multi-port PythonFMU's load filte
 following each wheel's own load; the refusals.
 
 Second methods: the finite-difference nonlinear beam under the two unequal loads
-(``reference.fd_equilibrium_line``, as ``test_bogie_loads`` uses it), the force balance
+(``reference.fd_equilibrium_line``, as ``test_bogie_loads`` uses it; PythonFMU and native
+FMU), the force balance
 of a rigid wheel at rest (``F_j = Q_j``).
 """
 import json
@@ -44,18 +45,19 @@ def profile_csv(tmp_path_factory):
     return path
 
 
-@pytest.fixture(scope="module")
-def run(profile_csv):
-    out = profile_csv.parent / "run.csv"
+@pytest.fixture(scope="module", params=["python", "native"])
+def run(profile_csv, request):
+    out = profile_csv.parent / f"run_{request.param}.csv"
     assert cli_main(_args(profile_csv, out, "--load-filter-frequency", "2",
-                          "--fmu", "python")) == 0
+                          "--fmu", request.param)) == 0
     return (np.genfromtxt(out, delimiter=",", names=True),
             json.loads(out.with_suffix(".json").read_text()))
 
 
 def test_each_wheel_follows_its_own_profile_to_the_fd_beam(run, params):
-    """Wheel 1 50 -> 40 kN beside wheel 2 at 45 kN, load filter 2 Hz (PythonFMU), h = 0.2 ms,
-    1e-9 m roughness at 100 Hz: after the filter settles (0.74 s past the ramp's end) each
+    """Wheel 1 50 -> 40 kN beside wheel 2 at 45 kN, load filter 2 Hz (PythonFMU and native
+    FMU), h = 0.2 ms, 1e-9 m roughness at 100 Hz: after the filter settles (0.74 s past the
+    ramp's end) each
     ``rail_displacement_J`` against the finite-difference beam under 40 and 45 kN, and each
     wheel at rest on its own load (``contact_force_J`` = ``wheel_load_J``); at the start
     the rail is at the beam under 50 and 45 kN."""
@@ -73,7 +75,7 @@ def test_each_wheel_follows_its_own_profile_to_the_fd_beam(run, params):
                 for j in range(2))
     # the two wheels' ends differ by far more than the tolerance: a swap would be seen
     assert abs(ref_end[0] / ref_end[1] - 1) > 20 * 5e-5
-    print(f"two wheels under a profile: rail level {err:.2e} from the FD beam after the "
+    print(f"{side.get('fmu')}: two wheels under a profile: rail level {err:.2e} from the FD beam after the "
           f"filter settles (start {start:.2e}); force against the load {force:.2e}")
     assert err <= 5e-5  # measured 7.7e-6 (the FMU's static rule 7e-6, the FD beam's 1.5e-6)
     assert start <= 2e-5  # measured 3.5e-6
@@ -102,14 +104,12 @@ def test_one_load_column_applies_to_every_wheel_and_others_are_refused(tmp_path)
     ("time,load_1,load_2\n0,70000,40000\n", ["--fmu", "python"],
      "--load-profile {p}: the multi-port FMU refused the start loads static_load[j] = "
      "70000, 40000 N"),
-    (PROFILE, ["--fmu", "native", "--load-filter-frequency", "2"],
-     "--load-filter-frequency 2 with several wheels needs --fmu python"),
     (PROFILE, ["--load", "5e4"], "--load with --load-profile"),
     ("time,load_1,load_2,load_3\n0,5e4,5e4,5e4\n", [], "3 load columns for 2 wheels"),
 ])
 def test_refusals_name_the_option(tmp_path, capsys, text, extra, needle):
-    """Start loads beyond ±25 % of their mean (the FMU's refusal), the load filter with the
-    native multi-port FMU, ``--load`` beside a profile, a wrong column count: one line on
+    """Start loads beyond ±25 % of their mean (the FMU's refusal), ``--load`` beside a
+    profile, a wrong column count: one line on
     stderr naming the option, exit status 2."""
     prof = tmp_path / "p.csv"
     prof.write_text(text)

@@ -87,17 +87,10 @@ def profile_meta(profile, f_c, run):
 
 
 def wheels_load_follow(args, n_wheels):
-    """``simulate --wheels N``: ``(profile or None, filter Hz)`` of the options, checked.
-    The multi-port native FMUs serve only the fixed-load model: a filter > 0 with them is
-    refused (not run as the fixed-load model: the user asked for load following)."""
+    """``simulate --wheels N``: ``(profile or None, filter Hz)`` of the options, checked."""
     from ..timedomain.loadprofile import read_load_profile
     f_c = filter_of(args)
     f_c = 0.0 if f_c is None else float(f_c)
-    if f_c > 0 and str(args.fmu) in ("native", "native3"):
-        raise ParameterError(f"--load-filter-frequency {f_c:g} with several wheels needs "
-                             "--fmu python: the multi-port native FMUs serve only 0 (the "
-                             "fixed-load model); leave out --fmu native or set "
-                             "--load-filter-frequency 0")
     path = getattr(args, "load_profile", None)
     if path is None:
         return None, f_c
@@ -126,6 +119,5 @@ def open_wheels_track(p, resolve, pad, profile, f_c):
         raise ParameterError(
             f"--load-profile {profile.source}: the multi-port FMU refused the start loads "
             f"static_load[j] = {loads} N (mean {np.mean(start):g} N; it serves per-wheel loads "
-            f"within ±25 % of their mean and within its static_load range"
-            + (f"; --load-filter-frequency {f_c:g} needs the multi-port PythonFMU" if f_c else "")
-            + f"): {str(exc).splitlines()[0]}") from None
+            f"within ±25 % of their mean and within its static_load range): "
+            f"{str(exc).splitlines()[0]}") from None

@@ -193,8 +193,6 @@ def fit_header(docs, guid2, guid3, load_fits=None, me_scheduled=False):
     for s in sets:
         nb_all = max(nb_all, sum(len(b) for b in blocks[k:k + len(s["fits"])]))
         k += len(s["fits"])
-    if N > 1:  # no load-scheduled run with several ports: the blend's two fits only
-        nx_all, nb_all = nx, 0
     max_grid = max(len(s["fits"]) for s in sets)
     pads = [s["pad"] for s in sets]
     default = next((i for i, s in enumerate(sets) if s["pad"] == "medium"), 0)

@@ -219,7 +219,8 @@ def model_description(version, docs, guid, source_files, load_fits=None, me_sche
     elif lo < hi:
         desc += (f" {n_ports(docs)} wheels: any static_load from {lo:g} to {hi:g} N, every "
                  "wheel at it: the positive blend of the MIMO fits at the two neighbouring "
-                 "grid loads.")
+                 "grid loads; load_filter_frequency > 0: each wheel follows its own load "
+                 "(co-simulation).")
     else:
         desc += f" static_load {lo:g} N only (min = max)."
     digest = docs[0].get("parameter_digest")
@@ -274,9 +275,9 @@ def model_description(version, docs, guid, source_files, load_fits=None, me_sche
         rows.append((added["load_filter_frequency"], "load_filter_frequency", "Real",
                      "parameter", "fixed", None, 0.0,
                      {"unit": "Hz", "min": "0.0", "max": repr(FILTER_MAX)},
-                     "corner frequency of the load filter [Hz]: the multi-port native FMUs "
-                     "serve 0 only (the model at the static loads); the PythonFMU's > 0 has "
-                     "each wheel follow its own filtered force"))
+                     "corner frequency of the load filter [Hz]: 0, the model at the static "
+                     "loads; > 0 (co-simulation; model exchange: 0 only), each wheel follows "
+                     "its own filtered force"))
     index = {r[0]: k + 1 for k, r in enumerate(rows)}
     if version == "3.0":
         rows.insert(0, (vr_time, "time", "Float64", "independent", "continuous", None, None, {},

@@ -100,10 +100,12 @@ static void load(fmu *f, int version, const char *path)
     }
 }
 
-/* PAD is a pad name or NAME@STATIC_LOAD@LOAD_FILTER_FREQUENCY (one wheel: vr 4 and 13) */
+/* PAD is a pad name or NAME@STATIC_LOAD@LOAD_FILTER_FREQUENCY[@ITS_VR] (vr 4, and 13 unless
+ * given: a multi-port FMU's load_filter_frequency sits after its states) */
 static void start(fmu *f, const char *token, const char *spec)
 {
-    const fmi2ValueReference vr_pad = 3, vr_par[2] = {4, 13};
+    const fmi2ValueReference vr_pad = 3;
+    fmi2ValueReference vr_par[2] = {4, 13};
     char name[64];
     const char *pad = name, *at = strchr(spec, '@');
     double par[2] = {0.0, 0.0};
@@ -111,8 +113,12 @@ static void start(fmu *f, const char *token, const char *spec)
     strncpy(name, spec, sizeof name - 1);
     name[sizeof name - 1] = '\0';
     if (at) {
+        unsigned vr;
+        const int n = sscanf(at, "@%lf@%lf@%u", &par[0], &par[1], &vr);
         name[at - spec < (long)sizeof name ? at - spec : (long)sizeof name - 1] = '\0';
-        if (sscanf(at, "@%lf@%lf", &par[0], &par[1]) != 2) FAIL("bad pad spec %s", spec);
+        if (n < 2) FAIL("bad pad spec %s", spec);
+        if (n == 3)
+            vr_par[1] = (fmi2ValueReference)vr;
         npar = 2;
     }
     if (f->version == 2) {

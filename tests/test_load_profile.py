@@ -119,31 +119,30 @@ def test_simulate_cli_with_a_profile_and_the_filter(tmp_path, capsys):
         assert needle in capsys.readouterr().err
 
 
-def test_a_step_past_the_load_filters_limit_is_warned_and_is_off_the_static_curve(
-        tmp_path, capsys):
-    """The step guard checks the fixed-load map only, so ``simulate`` warns for a step past
-    5e-4 s with the load filter; and the warning is true: 100 -> 60 kN over 1 s (2 Hz,
-    native FMU, hermite coupling), 1.3 s held: at 1e-3 s the rail ends off ``equilibrium
-    --load 60e3`` by more than 1e-4, at 5e-4 s within 2e-5, without a warning."""
+@pytest.mark.parametrize("kind", ["python", "native"])
+def test_the_load_filter_ends_on_the_static_curve_at_host_step_sizes(tmp_path, capsys, kind):
+    """100 -> 60 kN over 1 s (2 Hz filter, hermite coupling), 1.3 s held, at the step sizes
+    hosts use: the rail ends on ``equilibrium --load 60e3`` within 2e-7 at 1 and 2 ms.
+    The coupling's free response holds the start force, so its step sensitivities (found
+    about the start load) carry only the change within a step: holding the start load
+    instead, the load-following track (linear about its filtered load, not about the start
+    load) settled into a false steady state 4.4e-4 off at 1 ms."""
     prof = tmp_path / "p.csv"
     prof.write_text("time,load\n0,100000\n0.2,100000\n1.2,60000\n")
     ref = cli_w0(6e4, capsys)
-    off, warned = {}, {}
-    for h in ("1e-3", "5e-4"):
+    off = {}
+    for h in ("1e-3", "2e-3"):
         out = tmp_path / f"run_{h}.csv"
         assert cli_main(["simulate", "--pad", "medium", "--roughness", "harmonic",
                          "--frequency", "100", "--amplitude", "1e-12", "--duration", "2.5",
                          "--step", h, "--out", str(out), "--load-profile", str(prof),
-                         "--load-filter-frequency", "2", "--fmu", "native",
+                         "--load-filter-frequency", "2", "--fmu", kind,
                          "--output-interval", "0.01"]) == 0
         table = np.genfromtxt(out, delimiter=",", names=True)
         off[h] = abs(table["rail_displacement"][-1] / ref - 1)
-        warned[h] = [w for w in json.loads(out.with_suffix(".json").read_text())["warnings"]
-                     if "--load-filter-frequency 2 with --step" in w]
-    print(f"load filter 2 Hz: rail level off the static curve {off['1e-3']:.1e} at 1e-3 s, "
-          f"{off['5e-4']:.1e} at 5e-4 s")
-    assert off["1e-3"] > 1e-4 and warned["1e-3"]  # measured 4.5e-4
-    assert off["5e-4"] <= 2e-5 and not warned["5e-4"]  # measured 3e-6
+    print(f"{kind}: load filter 2 Hz, rail level off the static curve {off['1e-3']:.1e} at "
+          f"1 ms, {off['2e-3']:.1e} at 2 ms")
+    assert max(off.values()) <= 2e-7  # measured 3.6e-8 (4.4e-4 at 1 ms before the fix)
 
 
 def test_compare_with_the_load_filter_matches_the_spectrum_at_the_load(tmp_path, capsys, fmus):

@@ -87,6 +87,22 @@ def test_each_wheel_follows_its_own_profile_to_the_fd_beam(run, params):
     assert side["columns"]["wheel_load_1"].startswith("N")
 
 
+@pytest.mark.parametrize("kind", ["python", "native"])
+def test_the_load_filter_ends_on_the_fd_beam_at_a_1ms_step(profile_csv, params, kind):
+    """The same profile at h = 1 ms (a host's step): each wheel ends within 2e-5 of the
+    finite-difference beam under 40 and 45 kN (the coupling's free response holds the start
+    forces; holding the static loads instead, the load-following track settled 1.3e-3 off)."""
+    out = profile_csv.parent / f"run_1ms_{kind}.csv"
+    args = _args(profile_csv, out, "--load-filter-frequency", "2", "--fmu", kind)
+    args[args.index("--step") + 1] = "1e-3"
+    assert cli_main(args) == 0
+    table = np.genfromtxt(out, delimiter=",", names=True)
+    ref = _fd_w0(params, (40e3, 45e3))
+    err = max(abs(table[f"rail_displacement_{j + 1}"][-1] / ref[j] - 1) for j in range(2))
+    print(f"{kind}: two wheels at 1 ms, rail level {err:.1e} from the FD beam at the end")
+    assert err <= 2e-5  # measured 7.4e-6 (the FMU's static rule 7e-6)
+
+
 def test_one_load_column_applies_to_every_wheel_and_others_are_refused(tmp_path):
     """``time,load`` gives every wheel that load; 3 columns for 2 wheels are refused naming
     the file and the count."""

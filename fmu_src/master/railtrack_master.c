@@ -100,14 +100,15 @@ RT_EXPORT long rt_hermite_run(const rt_fmu *f, const rt_hermite *k, long k0, lon
             break;
         r1 = r_nodes[kk + 1];
         dr1 = dr_nodes[kk + 1];
-        /* free response: the static force over the step, rolled back */
+        /* free response: the start force held over the step, rolled back (kd00, kv00
+         * leave out the track's part of a constant F - Q: railtrack.timedomain.schemes) */
         s = f->get_state(f->component, f->state);
         if (s > 1) {
             err->call = 2, err->status = s, err->t = t, err->force = Q;
             kk = -1;
             break;
         }
-        u[0] = Q, u[1] = 0.0, u[2] = 0.0, u[3] = 0.0;
+        u[0] = F, u[1] = 0.0, u[2] = 0.0, u[3] = 0.0;
         s = fmu_step(f, t, h, u, out);
         if (s) {
             err->call = 1, err->status = s, err->t = t, err->force = Q;
@@ -310,7 +311,7 @@ RT_EXPORT long rt_wheels_run(const rt_fmu *f, const rt_wheels *k, long k0, long 
             return -1;
         }
         for (j = 0; j < N; j++)
-            u[j] = Q, u[N + j] = 0.0, u[2 * N + j] = 0.0, u[3 * N + j] = 0.0;
+            u[j] = F[j], u[N + j] = 0.0, u[2 * N + j] = 0.0, u[3 * N + j] = 0.0;
         s = fmu_step(f, t, h, u, out);
         if (s) {
             err->call = 1, err->status = s, err->t = t, err->force = Q;

@@ -6,13 +6,9 @@ mean load and the equilibrium along it, :func:`railtrack.timedomain.compare.comp
 from ..errors import ParameterError
 
 __all__ = ["add_load_follow_options", "add_filter_option", "filter_of", "load_follow",
-           "warn_filter_step",
            "run_with_profile", "profile_meta", "wheels_load_follow", "open_wheels_track"]
 
 FILTER_MAX = 20.0  # Hz: the FMUs' load_filter_frequency max
-# longest step measured free of the load filter's false steady state under the hermite
-# coupling (docs/loads-and-wheels.md: 3e-6 at 5e-4 s, 4.5e-4 to 1.9e-3 at 1e-3 s)
-FILTER_STEP_MAX = 5e-4
 
 
 def add_load_follow_options(c):
@@ -50,17 +46,6 @@ def filter_of(args):
         raise ParameterError(f"--load-filter-frequency must be 0 to {FILTER_MAX:g} Hz, got "
                              f"{f_c:g}")
     return f_c
-
-
-def warn_filter_step(args, f_c):
-    """The step's guard rail checks the fixed-load step map only: with the load filter a
-    step past :data:`FILTER_STEP_MAX` gets a warning in the run's outputs."""
-    from .checks import warn
-    if f_c and args.step > FILTER_STEP_MAX:
-        warn(args, f"--load-filter-frequency {f_c:g} with --step {args.step:g} s: above "
-             f"{FILTER_STEP_MAX:g} s the load-following model can settle off the static curve "
-             "(measured 4.5e-4 to 1.9e-3 of the rail level at 1e-3 s, 3e-6 at 5e-4 s); use "
-             f"--step {FILTER_STEP_MAX:g} or smaller")
 
 
 def load_follow(args):

@@ -39,7 +39,6 @@ def cmd_simulate(args):
     args.step, info = check_step(p, args.pad, rough, args.step, args.scheme, args.tolerance,
                                  load)
     report_chosen_step(args, info)
-    loads.warn_filter_step(args, f_c)
     n = run_steps(args.duration, args.step)
     if args.roughness == "random" and info["step_chosen"]:
         rough, rmeta, rdoc = roughness_of(args, p, speed, args.step)

@@ -314,7 +314,7 @@ def simulate(args, x):
     from ..timedomain.cosim_wheels import check_step_wheels, resolve_bogie_fmu, simulate_wheels
     if x.size == 1:
         return cmd_simulate(args)
-    from .loads import open_wheels_track, warn_filter_step, wheels_load_follow
+    from .loads import open_wheels_track, wheels_load_follow
     p = params_of(args)
     profile, f_c = wheels_load_follow(args, x.size)  # --load-profile, --load-filter-frequency
     _single_load(args, p)
@@ -331,7 +331,6 @@ def simulate(args, x):
     args.tolerance = 0.01 if args.tolerance is None else args.tolerance
     args.step, info = check_step_wheels(p, x, rough, args.step, speed, args.tolerance)
     report_chosen_step(args, info)
-    warn_filter_step(args, f_c)
     n = run_steps(args.duration, args.step)
     if args.roughness == "random" and info["step_chosen"]:
         rough, rmeta, rdoc = roughness_of(args, p, speed, args.step)

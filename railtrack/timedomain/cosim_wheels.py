@@ -12,8 +12,8 @@ rates, sent to the FMU as Taylor cubics (exact track response); each wheel
 the 2N unknowns ``(F1_j, Ḟ1_j)``; that map comes through FMI only: the sensitivities
 (2N × 4N) of the end rail displacements and velocities to each port's Taylor
 coefficients are identified once per step size (steps from the equilibrium state, the
-state restored with FMU get/set state), and each step's free response (all ports at the
-static force) is probed and rolled back before the step is taken. The Hertz laws at the
+state restored with FMU get/set state), and each step's free response (every port's
+start force held) is probed and rolled back before the step is taken. The Hertz laws at the
 step end, ``F1_j = C_c δ_j^{3/2}``, ``Ḟ1_j = (3/2) C_c δ_j^{1/2} δ̇_j``, are solved by
 Newton's method in the 2N unknowns.
 
@@ -174,7 +174,10 @@ class _Maps:
                 out[:N, c] = self.Wu @ a - rail[:N]
                 out[N:, c] = self.Wv @ a - rail[N:]
             return out
+        # the free response holds the start forces (schemes._HermiteStep): the rail's part
+        # of a constant ΔF0 is in it
         self.L0, self.L1 = lin(T0), lin(T1)
+        self.L0[:, :N] += S[:, :N]
 
     def taylor(self, f0, f1):
         return self.T0 @ f0 + self.T1 @ f1
@@ -302,6 +305,7 @@ def simulate_wheels(track, params, roughness, duration, step, speed, progress=No
             break
         t = k * h
         track.checkpoint()
+        Ufree[0] = F
         wf, wvf = track.step_ports(t, h, Ufree)
         track.rollback()
         f0 = np.vstack([F - Q, G])

@@ -12,7 +12,9 @@ the guard rails of :mod:`railtrack.timedomain.stepmap` apply to all):
     ``(F1, Ḟ1)``; that map is obtained through FMI only: the track's sensitivities to the four
     Taylor coefficients are identified once per step size (steps from the equilibrium state,
     restored with FMU get/set state), and each step's free response is probed (a step with
-    the static force, rolled back with get/set state) before the real step is taken.
+    the step's start force held, rolled back with get/set state) before the real step is
+    taken, so the sensitivities carry only the change within the step (exact for a linear
+    track; a load-following track is linear about its filtered load, not the static one).
     Loss of contact and impact: a step whose end is out of contact, whose cubic dips below
     zero, or whose free flight meets the rail again is halved recursively (down to
     ``h/2^12``), so contact loss and recontact are resolved within the step; the force is
@@ -115,7 +117,14 @@ class _HermiteStep:
         self.h, self.T0, self.T1 = h, T0.tolist(), T1.tolist()
         self.Wu, self.Wv = Wu.tolist(), Wv.tolist()
         (self.a, self.b), (self.c, self.e) = (Kd @ T1).tolist(), (Kv @ T1).tolist()
-        self.kd0, self.kv0 = (Kd @ T0).tolist(), (Kv @ T0).tolist()
+        # the free response holds the force at the step's start value, not at Q: the track's
+        # part of a constant ΔF0 is in it, and S is used for the in-step change only (a
+        # load-following track is linear about its filtered load, not about Q: with S ΔF0
+        # at 1 ms it settled 4.4e-4 off the static curve)
+        kd0, kv0 = Kd @ T0, Kv @ T0
+        kd0[0] += S[0, 0]
+        kv0[0] += S[1, 0]
+        self.kd0, self.kv0 = kd0.tolist(), kv0.tolist()
 
 
 def _hermite(track, rough_at, n, h, M, Q, C_c, delta0, scheme, rec, progress, report,
@@ -207,8 +216,8 @@ def _hermite(track, rough_at, n, h, M, Q, C_c, delta0, scheme, rec, progress, re
         du, dv = st["du"], st["dv"]
         in_contact = F0 > 0.0
         track.checkpoint()
-        # free response (static force over the step) and the rolled-back FMU
-        wf, wvf = track.step(t, hs, Q if in_contact else 0.0)
+        # free response (the start force held over the step) and the rolled-back FMU
+        wf, wvf = track.step(t, hs, F0 if in_contact else 0.0)
         dwf = wf - w0
         if in_contact:
             track.rollback()
@@ -305,7 +314,7 @@ def _hermite(track, rough_at, n, h, M, Q, C_c, delta0, scheme, rec, progress, re
             c4, c3 = C_c * (a * E - Bc * c), -(a * C_c + E)
         if F > 0.0 and fast is None:  # (the compiled loop found this step not regular)
             ckpt()
-            wf, wvf = tstep(t, h, Q)
+            wf, wvf = tstep(t, h, F)
             rback()
             f00 = F - Q
             P = (delta0 + du + dv * h - (wf - w0) + r1 + kd00 * f00 + kd01 * G) - a * Q

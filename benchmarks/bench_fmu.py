@@ -286,7 +286,8 @@ def main():
         bogie = str(build_fmus(Path(tmp) / "bogie", kinds=("native",),
                                positions=(0.0, -2.5))["native"])
         vr = {v.name: v.valueReference for v in read_model_description(bogie).modelVariables}
-        host["2 wheels native FMI 2.0, 50 kN"] = host_bench(exe, bogie, 2, "medium@50000@0")
+        host["2 wheels native FMI 2.0, 50 kN"] = host_bench(
+            exe, bogie, 2, f"medium@50000@0@{vr['load_filter_frequency']}")
         host["2 wheels native FMI 2.0, scheduled 2 Hz"] = host_bench(
             exe, bogie, 2, f"medium@50000@2@{vr['load_filter_frequency']}")
     print(f"load average after:  {' '.join(f'{x:.2f}' for x in os.getloadavg())}")

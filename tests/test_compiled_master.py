@@ -8,6 +8,7 @@ libm that rounds ``pow`` differently stays inside it). The CSV formatter is chec
 Python's own ``"%.12g" %`` (what ``numpy.savetxt`` writes) on values chosen to be hard:
 rounding ties, values just below a decade, subnormals, signed zeros, infinities and NaN.
 """
+import ctypes
 import json
 import shutil
 import subprocess
@@ -263,8 +264,9 @@ def test_the_compiled_loops_are_valgrind_clean(lib, params, tmp_path):
     exe = tmp_path / "master_host"
     src = Path(__file__).parent / "c_host" / "master_host.c"
     subprocess.run(["cc", "-std=c99", "-g", "-O1", "-Wall", "-Wextra", "-Werror",
-                    "-ffp-contract=off", str(src), str(compiled.MASTER_SOURCE), "-o", str(exe),
-                    "-lm"], check=True, capture_output=True, text=True)
+                    "-ffp-contract=off", f"-I{compiled.MASTER_SOURCE.parent}", str(src),
+                    str(compiled.MASTER_SOURCE), "-o", str(exe), "-lm"], check=True,
+                   capture_output=True, text=True)
     res = subprocess.run(["valgrind", "--error-exitcode=3", "--leak-check=full",
                           "--errors-for-leak-kinds=definite,indirect,possible", str(exe),
                           *map(repr, one + two)], capture_output=True, text=True, timeout=300)
@@ -275,3 +277,26 @@ def test_the_compiled_loops_are_valgrind_clean(lib, params, tmp_path):
     steps, *forces = lines["two"].split()
     assert int(steps) == 2000 and all(abs(float(x) / Q - 1) <= 1e-12 for x in forces)
     assert int(lines["csv"]) > 0
+
+
+def test_ctypes_structures_match_the_header(tmp_path):
+    """The ctypes mirrors of the master's structures (``compiled._Fmu``, ``_Hermite``,
+    ``_Wheels``, ``_Error``) against ``railtrack_master.h``, compiled: every field's offset
+    and each structure's size as the C compiler lays them out."""
+    mirrors = {"rt_fmu": compiled._Fmu, "rt_hermite": compiled._Hermite,
+               "rt_wheels": compiled._Wheels, "rt_error": compiled._Error}
+    lines = [f'printf("{c} sizeof %zu\\n", sizeof({c}));' for c in mirrors]
+    lines += [f'printf("{c} {name} %zu\\n", offsetof({c}, {name}));'
+              for c, py in mirrors.items() for name, _ in py._fields_]
+    src = tmp_path / "layout.c"
+    src.write_text("#include <stddef.h>\n#include <stdio.h>\n#include \"railtrack_master.h\"\n"
+                   "int main(void)\n{\n" + "\n".join(lines) + "\nreturn 0;\n}\n")
+    exe = tmp_path / "layout"
+    subprocess.run(["cc", "-std=c99", f"-I{compiled.MASTER_SOURCE.parent}", str(src), "-o",
+                    str(exe)], check=True, capture_output=True, text=True)
+    got = dict(line.rsplit(" ", 1) for line in subprocess.run(
+        [str(exe)], check=True, capture_output=True, text=True).stdout.splitlines())
+    want = {f"{c} sizeof": str(ctypes.sizeof(py)) for c, py in mirrors.items()}
+    want.update({f"{c} {name}": str(getattr(py, name).offset)
+                 for c, py in mirrors.items() for name, _ in py._fields_})
+    assert got == want

@@ -19,51 +19,10 @@
 #include <stdio.h>
 #include <string.h>
 
-#if defined(_WIN32)
-#define RT_EXPORT __declspec(dllexport)
-#else
-#define RT_EXPORT __attribute__((visibility("default")))
-#endif
-
-typedef int (*rt_set_real)(void *, const unsigned *, size_t, const double *);
-typedef int (*rt_do_step)(void *, double, double, int);
-typedef int (*rt_get_real)(void *, const unsigned *, size_t, double *);
-typedef int (*rt_get_state)(void *, void **);
-typedef int (*rt_set_state)(void *, void *);
-
-/* The FMU: instance, functions, the FMU-state slot (the caller's), value references of the
- * four Taylor inputs and the two outputs (rail displacement, rail velocity). */
-typedef struct {
-    void *component;
-    rt_set_real set_real;
-    rt_do_step do_step;
-    rt_get_real get_real;
-    rt_get_state get_state;
-    rt_set_state set_state;
-    void **state;
-    const unsigned *vr_in;  /* n_in: the ports' forces, then their rates 1..3 */
-    const unsigned *vr_out; /* n_out: the ports' rail displacements, then velocities */
-    size_t n_in, n_out;
-} rt_fmu;
-
-/* Per-step-size constants (schemes.py, _HermiteStep) and the run's constants. */
-typedef struct {
-    double h, Q, C_c, delta0, w0;
-    double a, b, c, e, E, Bc, c4, c3;
-    double kd00, kd01, kv00, kv01;
-    double t20, t21, t30, t31, u20, u21, u30, u31;
-    double Wu[4], Wv[4];
-} rt_hermite;
+#include "railtrack_master.h"
 
 /* The loop's state, in and out: F, G, du, dv, dw, dwv, s_prev, fmax, fmin, lost_since. */
 enum { S_F, S_G, S_DU, S_DV, S_DW, S_DWV, S_SPREV, S_FMAX, S_FMIN, S_LOST, S_N };
-
-/* What failed, for the caller's message: the call (1 step, 2 save state, 3 restore state),
- * its status, the time and the force of the step. */
-typedef struct {
-    int call, status;
-    double t, force;
-} rt_error;
 
 static int fmu_step(const rt_fmu *f, double t, double h, const double *u, double *out)
 {
@@ -211,15 +170,6 @@ RT_EXPORT long rt_hermite_run(const rt_fmu *f, const rt_hermite *k, long k0, lon
 
 /* ---- several wheels (railtrack/timedomain/cosim_wheels.py, simulate_wheels) ------------ */
 
-#define RT_MAX_WHEELS 16
-
-/* Per-step-size maps of N wheels (cosim_wheels._Maps) and the run's constants; matrices
- * row-major: L0, L1 (2N, 2N), T0, T1 (4, 2). */
-typedef struct {
-    long N;
-    double h, Q, C_c, delta0;
-    const double *w0, *L0, *L1, *T0, *T1, *Wu, *Wv;
-} rt_wheels;
 
 /* x = A^-1 b for the n x n matrix A (row-major, overwritten), Gaussian elimination with
  * partial pivoting; 0 when A is singular. Each pivot's reciprocal is taken once and

@@ -29,6 +29,7 @@ __all__ = ["MASTER_SOURCE", "MASTER_ENV", "library", "hermite_master", "format_c
            "write_csv"]
 
 MASTER_SOURCE = FMU_SRC / "master" / "railtrack_master.c"
+MASTER_HEADER = MASTER_SOURCE.with_suffix(".h")  # its types, shared with the test host
 MASTER_ENV = "RAILTRACK_MASTER"
 """``python``: never the compiled loop (the reference); unset or ``auto``: compiled when it
 can be built."""
@@ -65,7 +66,8 @@ class _Error(ctypes.Structure):
 def _target(folder):
     from ..fmu.native import CFLAGS
     cc = os.environ.get("CC", "cc")
-    key = hashlib.sha256(MASTER_SOURCE.read_bytes() + repr((cc, CFLAGS, EXTRA_FLAGS)).encode())
+    key = hashlib.sha256(MASTER_SOURCE.read_bytes() + MASTER_HEADER.read_bytes()
+                         + repr((cc, CFLAGS, EXTRA_FLAGS)).encode())
     return Path(folder) / f"railtrack_master_{key.hexdigest()[:16]}.so", cc
 
 
@@ -121,7 +123,7 @@ def _build(target, cc):
     target.parent.mkdir(parents=True, exist_ok=True)
     partial = target.with_name(f".{target.name}.pid{os.getpid()}.tmp")
     try:
-        _compile(cc, [MASTER_SOURCE], [], partial, EXTRA_FLAGS)
+        _compile(cc, [MASTER_SOURCE], [MASTER_SOURCE.parent], partial, EXTRA_FLAGS)
         partial.replace(target)  # atomic: another process sees the old file or the whole one
     finally:
         partial.unlink(missing_ok=True)

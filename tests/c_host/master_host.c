@@ -10,36 +10,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 
-typedef struct {
-    void *component;
-    void *set_real, *do_step, *get_real, *get_state, *set_state;
-    void **state;
-    const unsigned *vr_in, *vr_out;
-    size_t n_in, n_out;
-} rt_fmu;
-typedef struct {
-    double h, Q, C_c, delta0, w0;
-    double a, b, c, e, E, Bc, c4, c3;
-    double kd00, kd01, kv00, kv01;
-    double t20, t21, t30, t31, u20, u21, u30, u31;
-    double Wu[4], Wv[4];
-} rt_hermite;
-typedef struct {
-    long N;
-    double h, Q, C_c, delta0;
-    const double *w0, *L0, *L1, *T0, *T1, *Wu, *Wv;
-} rt_wheels;
-typedef struct {
-    int call, status;
-    double t, force;
-} rt_error;
-
-long rt_hermite_run(const rt_fmu *, const rt_hermite *, long, long, const double *,
-                    const double *, long, double *const *, int8_t *, double *, rt_error *);
-long rt_wheels_run(const rt_fmu *, const rt_wheels *, long, long, const double *,
-                   const double *, long, double *const *, int8_t *, double *, int8_t *,
-                   rt_error *);
-long rt_format_csv(const double *, long, long, char *, long);
+#include "railtrack_master.h"
 
 static double W0 = 1e-3, inputs[8];
 static int fake_set(void *c, const unsigned *vr, size_t n, const double *v)
@@ -83,8 +54,8 @@ int main(int argc, char **argv)
     int i, j;
     void *state = NULL;
     unsigned vr[16] = {0};
-    rt_fmu f = {NULL, (void *)fake_set, (void *)fake_do, (void *)fake_get,
-                (void *)fake_get_state, (void *)fake_set_state, &state, vr, vr, 4, 2};
+    rt_fmu f = {NULL, fake_set, fake_do, fake_get, fake_get_state, fake_set_state, &state, vr,
+                vr, 4, 2};
     rt_hermite k;
     rt_error err = {0, 0, 0.0, 0.0};
     double *r = calloc(2 * (STEPS + 1), sizeof *r), *dr = calloc(2 * (STEPS + 1), sizeof *dr);

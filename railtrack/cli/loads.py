@@ -2,7 +2,8 @@
 ``--load-filter-frequency HZ`` (the FMU's load-following model; 0, the default, is today's
 fixed-load model) and ``--load-profile FILE.csv`` (the static wheel load along the run,
 :mod:`railtrack.timedomain.loadprofile`; ``compare``: against the frequency domain at its
-mean load and the equilibrium along it, :func:`railtrack.timedomain.compare.compare_random`)."""
+mean load and the equilibrium along it, :func:`railtrack.timedomain.compare.compare_random`,
+several wheels :func:`~railtrack.timedomain.compare.compare_random_wheels`)."""
 from ..errors import ParameterError
 
 __all__ = ["add_load_follow_options", "add_filter_option", "filter_of", "load_follow",
@@ -36,7 +37,10 @@ def add_filter_option(c):
     c.add_argument("--load-profile", metavar="FILE.csv", help=PROFILE_HELP + " (one wheel); "
                    "the frequency domain is at its time-weighted mean over the analysed "
                    "window, and the JSON adds static_curve: the rail level against "
-                   "equilibrium along the profile")
+                   "equilibrium along the profile" + WHEELS_HELP + "; the frequency domain "
+                   "is the bogie's at one common load, the mean of the wheels' means, and "
+                   "static_curve has each wheel's rail level against the equilibrium under "
+                   "all the wheels' loads")
 
 
 def filter_of(args):
@@ -87,7 +91,8 @@ def profile_meta(profile, f_c, run):
 
 
 def wheels_load_follow(args, n_wheels):
-    """``simulate --wheels N``: ``(profile or None, filter Hz)`` of the options, checked.
+    """``simulate``/``compare --wheels N``: ``(profile or None, filter Hz)`` of the options,
+    checked.
     The multi-port native FMUs serve only the fixed-load model: a filter > 0 with them is
     refused (not run as the fixed-load model: the user asked for load following)."""
     from ..timedomain.loadprofile import read_load_profile

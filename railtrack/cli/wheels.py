@@ -385,13 +385,13 @@ def compare(args, x):
         return cmd_compare(args)
     require(args.scheme in (None, "hermite"), f"--scheme {args.scheme}: several wheels are "
             "coupled with --scheme hermite only")
-    from .checks import refuse_unused
+    from .checks import refuse_unused, warn, warnings_of
+    from .loads import open_wheels_track, wheels_load_follow
+    from ..timedomain.cosim_wheels import resolve_bogie_fmu
     refuse_unused(args)
     p = params_of(args)
+    profile, f_c = wheels_load_follow(args, x.size)  # --load-profile, --load-filter-frequency
     _single_load(args, p)
-    if getattr(args, "load_filter_frequency", None) or getattr(args, "load_profile", None):
-        raise ParameterError("--load-profile and --load-filter-frequency are for one wheel "
-                             "in compare (simulate --wheels N takes them)")
     _served_pad(args, p, x)
     speed = speed_of(args, p)
     psd, rdoc = roughness_psd(args, p, speed, (20.0, 1000.0))
@@ -400,7 +400,15 @@ def compare(args, x):
         centre, res, run, meta = compare_random_wheels(
             p, x, args.pad, args.window, args.settle, step, checked_seed(args), args.fmu,
             progress=interrupt.progress, tolerance=args.tolerance or 0.01, log=log,
-            speed_ms=speed, psd=psd)
+            speed_ms=speed, psd=psd, profile=profile, load_filter_frequency=f_c,
+            open_track=lambda: open_wheels_track(
+                p, lambda: resolve_bogie_fmu(p, x, args.fmu, log), args.pad, profile, f_c))
+    if meta.get("contact_lost"):
+        warn(args, "the contact was lost during the run: the linear frequency domain assumes "
+                   "a closed contact, so the band differences compare different models")
+    curve = meta.get("static_curve")
+    if curve is not None and curve["max_relative_deviation"] is None:
+        warn(args, f"rail level along the load profile {curve['note']}")
     diff = {q: band_ratio_db(res["time_domain"][q], res["causal"][q]) for q in QUANTITIES}
     sel = (centre > 31.5 * 0.95) & (centre < 630 * 1.05)
     worst = float(max(np.abs(d[:, sel]).max() for d in diff.values()))
@@ -410,9 +418,29 @@ def compare(args, x):
                ("frequency_domain_hysteretic", res["hysteretic"]))},
            "difference_db": {q: v.tolist() for q, v in diff.items()},
            "max_abs_difference_db_31_5_630": worst, "roughness_source": rdoc, **meta}
+    if profile is not None:
+        doc["warnings"] = warnings_of(args)
     rows = [f"wheel {j + 1} at {xj:g} m: band Hz, time - causal frequency domain dB "
             "(contact force, wheel velocity, rail velocity)" + "".join(
                 f"\n{nominal_band(c):8g} " + " ".join(f"{diff[q][j, i]:7.3f}" for q in QUANTITIES)
                 for i, c in enumerate(centre)) for j, xj in enumerate(x)]
     emit(args, doc, "\n".join(rows) + f"\nmax |time - frequency domain| (31.5-630 Hz, all "
-         f"wheels): {worst:.3f} dB")
+         f"wheels): {worst:.3f} dB" + _profile_lines(doc))
+
+
+def _profile_lines(doc):
+    """``compare --wheels N --load-profile``: the common load of the frequency domain and
+    the rail level against the equilibrium along the profile, per wheel (text output)."""
+    if "load_profile" not in doc:
+        return ""
+    lp = doc["load_profile"]
+    means = ", ".join(f"{F:.6g}" for F in lp["mean_load"])
+    lines = [f" (frequency domain at one common load {doc['load']:.6g} N, the mean of the "
+             f"wheels' window means {means} N; per-wheel load differences are not in it)"]
+    curve = doc["static_curve"]
+    if curve.get("wheels"):
+        lines.append(f"rail level against the equilibrium under the wheels' quasi-static "
+                     f"loads (t = {curve['from_time']:.3g} to {curve['to_time']:.3g} s):")
+        lines += [f"wheel {w['wheel']}: largest {w['max_relative_deviation']:.3%} at t = "
+                  f"{w['at_time']:.3g} s ({w['load_at_it']:.6g} N)" for w in curve["wheels"]]
+    return "\n".join(lines)

@@ -20,7 +20,7 @@ from ..frequency.spectra import (QUANTITIES, band_levels, band_ratio_db, band_sp
                       third_octave_bands)
 from ..units import resolve_speed
 
-__all__ = ["window_band_rms", "Comparison", "compare_random"]
+__all__ = ["window_band_rms", "Comparison", "compare_random", "compare_random_wheels"]
 
 
 def _series(quantity):
@@ -221,33 +221,71 @@ def compare_random(params, pad="medium", speed=None, window=4.0, settle=0.5, ste
 
 def compare_random_wheels(params, positions, pad="medium", window=4.0, settle=0.5, step=1e-4,
                           seed=0, fmu_path=None, progress=None, tolerance=0.01, log=None, *,
-                          speed_ms=None, psd=None):
+                          speed_ms=None, psd=None, profile=None, load_filter_frequency=None,
+                          open_track=None):
     """:func:`compare_random` for N wheels on the multi-port FMU: per-wheel band rms of the
     time domain (:func:`railtrack.timedomain.cosim_wheels.simulate_wheels`) against the coupled N×N
     frequency domain (:func:`railtrack.frequency.bogie.bogie_band_spectra`, causal damping; the
     hysteretic result beside it). Returns ``(band_centre, {"time_domain", "causal",
-    "hysteretic"}: {quantity: (N, nb)}, run, meta)``."""
+    "hysteretic"}: {quantity: (N, nb)}, run, meta)``.
+
+    ``profile`` (:class:`~railtrack.timedomain.loadprofile.LoadProfile`, N load columns):
+    each wheel's static load follows its column
+    (:func:`~railtrack.timedomain.loadprofile.simulate_wheels_with_profile`; the FMU starts
+    at the first row, ``static_load[j]``) and the FMU runs ``load_filter_frequency`` (Hz).
+    The frequency domain is the bogie's at one common load, the mean over the wheels of each
+    wheel's time-weighted mean over the analysed window (``meta["load"]``; per-wheel
+    differences are not in it); every series is less its slow part (below 5 Hz) before the
+    bands, and ``meta["static_curve"]`` compares each wheel's rail level with the
+    equilibrium under all the wheels' loads along the profile
+    (:func:`~railtrack.timedomain.loadprofile.static_curve_deviation_wheels`).
+    ``open_track()``: opens the track FMU instead of the default (the command line's, which
+    names its options when the FMU refuses the start loads); called after the checks.
+    """
     from ..frequency.bogie import bogie_band_spectra
     from .cosim_wheels import check_step_wheels, resolve_bogie_fmu, simulate_wheels
     from ..frequency.multiwheel import bogie_equilibrium_of
     speed = resolve_speed(params.speed, None, speed_ms, where="compare_random_wheels")
+    N = len(positions)
+    if profile is not None:
+        require(profile.n_wheels == N, f"--load-profile with {profile.n_wheels} load columns: "
+                f"this comparison has {N} wheels")
     window, settle, rough, step = _random_run(
         params, speed, window, settle, seed, psd, step,
         lambda r, h: check_step_wheels(params, positions, r, h, speed, tolerance))
-    track = open_track_fmu(params, lambda: resolve_bogie_fmu(params, positions, fmu_path, log),
-                           pad)
+    if open_track is None:
+        def open_track():
+            return open_track_fmu(
+                params, lambda: resolve_bogie_fmu(params, positions, fmu_path, log), pad,
+                static_load=None if profile is None else float(np.mean(profile.load[0])),
+                load_filter_frequency=load_filter_frequency or None,
+                wheel_loads=None if profile is None else profile.load[0])
+    load = None
+    if profile is not None:  # one common load: the wheels' mean of their window means
+        means = [profile.mean(settle + window, j, start=settle) for j in range(N)]
+        load = float(np.mean(means))
+    eq = bogie_equilibrium_of(params, pad, positions, load)  # refused before the run
+    track = open_track()
     try:
-        run = simulate_wheels(track, params, rough, settle + window, step, speed, progress,
-                              ramp=0.1 * settle, tolerance=tolerance)
+        if profile is None:
+            run = simulate_wheels(track, params, rough, settle + window, step, speed,
+                                  progress, ramp=0.1 * settle, tolerance=tolerance)
+        else:  # run on past the window by the slow filter's settling time: its ends
+            # follow the end values, dynamics and all (measured: 11 dB at 630 Hz in one
+            # wheel's velocity when the window ended with the run)
+            from .loadprofile import SETTLED, simulate_wheels_with_profile
+            tail = step * math.ceil(SETTLED / (2 * math.pi * SLOW) / step)
+            run = simulate_wheels_with_profile(track, params, rough, profile,
+                                               settle + window + tail, step, speed,
+                                               ramp=0.1 * settle, progress=progress,
+                                               tolerance=tolerance)
     finally:
         track.close()
     centre, lower, upper = third_octave_bands(31.5, 630.0)
     k0, n = int(round(settle / step)), int(round(window / step))
-    N = len(positions)
     out = {"time_domain": {q: np.stack([window_band_rms(
-        getattr(run, _series(q))[k0:k0 + n, j], step, lower, upper) for j in range(N)])
-        for q in QUANTITIES}}
-    eq = bogie_equilibrium_of(params, pad, positions)
+        _dynamic(getattr(run, _series(q))[:, j], step, profile)[k0:k0 + n], step, lower,
+        upper) for j in range(N)]) for q in QUANTITIES}}
     for law in ("causal", "hysteretic"):
         fd = bogie_band_spectra(params, pad, positions, law, 31.5, 630.0, equilibrium=eq,
                                 psd=psd, speed_ms=speed)
@@ -256,4 +294,28 @@ def compare_random_wheels(params, positions, pad="medium", window=4.0, settle=0.
             "scheme": "hermite", "seed": seed, "harmonics": int(rough.f.size),
             "wall_time": run.wall_time, "positions": [float(x) for x in positions],
             "n_wheels": N}
+    if load_filter_frequency or profile is not None:  # the options' keys
+        meta["load_filter_frequency"] = float(load_filter_frequency or 0.0)
+    if profile is not None:
+        from .loadprofile import static_curve_deviation_wheels
+        meta["load"] = load
+        meta["load_profile"] = {
+            **run.meta["load_profile"], "mean_load": means, "mean_over": [settle,
+                                                                          settle + window],
+            "frequency_domain_load": load,
+            "note": "static load Q_j(t) of wheel j (lists: wheel 1 first; linear between "
+                    "rows); the FMU's static_load[j] is its start value; the frequency "
+                    "domain is the bogie's at one common load (key load): the mean over the "
+                    "wheels of each wheel's time-weighted mean over the analysed window "
+                    "(mean_load) - the wheels' differences in load are not in the "
+                    "frequency domain; every series less its slow part (zero-phase "
+                    f"low-pass at {SLOW:g} Hz) before the bands"}
+        meta["wheel_static_loads"] = run.meta["wheel_static_loads"]
+        meta["contact_lost"] = bool(run.meta["contact_lost"])
+        try:
+            meta["static_curve"] = static_curve_deviation_wheels(run, params, pad,
+                                                                 load_filter_frequency, settle)
+        except ParameterError as exc:  # a quasi-static load beyond the equilibrium's range
+            meta["static_curve"] = {"max_relative_deviation": None, "wheels": None,
+                                    "note": f"not computed: {exc}"}
     return centre, out, run, meta

@@ -33,6 +33,7 @@ from .cosim_wheels import MultiRun
 __all__ = ["LoadProfile", "read_load_profile", "load_profile", "wheel_load_motion",
            "ProfileRoughness", "ProfileRun", "simulate_with_profile", "MultiProfileRun",
            "simulate_wheels_with_profile", "static_curve_deviation",
+           "static_curve_deviation_wheels",
            "zero_phase_low_pass"]
 
 
@@ -240,6 +241,38 @@ def zero_phase_low_pass(x, h, f_c):
     return filtfilt(np.ravel(b), a, x, padlen=min(x.size - 1, int(SETTLED / (wc * h)) + 1))
 
 
+def _slow_setup(run, f_c, settle):
+    """``(f_ref, t, h, edge, t_from, t_to, keep)`` of a static-curve comparison: the filter
+    frequency (Hz; :data:`REFERENCE_FILTER` when the run has none), the rows (s, at a
+    constant step ``h``), the filter's settling time ``edge`` (s) and the settled rows."""
+    f_ref = float(f_c) if f_c else REFERENCE_FILTER
+    t = run.time
+    h = float(t[1] - t[0])
+    require(np.allclose(np.diff(t), h, rtol=1e-9, atol=0.0),
+            "static_curve_deviation: needs rows at a constant step")
+    edge = SETTLED / (2 * math.pi * f_ref)  # the filter's settling time at either end
+    t_from, t_to = max(float(settle), float(t[0]) + edge), float(t[-1]) - edge
+    return f_ref, t, h, edge, t_from, t_to, (t >= t_from) & (t <= t_to)
+
+
+def _too_short(f_ref, edge, t_from, t_to):
+    """The static curve of a run too short for the filter: said in the output, not refused
+    (the bands are still compared)."""
+    return {"max_relative_deviation": None, "from_time": t_from, "to_time": t_to,
+            "filter_frequency": f_ref,
+            "note": f"not computed: the run is too short, the {f_ref:g} Hz filter settles "
+                    f"in {edge:.3g} s from either end (and after --settle); lengthen "
+                    "--window"}
+
+
+def _filter_words(f_ref, f_c, t_from, t_to, edge):
+    return (f"the critically damped filter wc²/(s+wc)² at {f_ref:g} Hz ("
+            + ("the FMU's load_filter_frequency" if f_c else "the library's choice; the "
+               "run's model has no load filter")
+            + f"), relative to w0(F̄), largest over t = {t_from:.4g} to {t_to:.4g} s (the "
+            f"filter settled: {edge:.3g} s from either end, and after --settle)")
+
+
 def static_curve_deviation(run, params, pad, f_c, settle, n_loads=120):
     """The rail level of a run under a load profile against ``equilibrium --load`` along
     it. The slow parts of the contact force (``F̄``, the quasi-static load: the profile's
@@ -253,11 +286,7 @@ def static_curve_deviation(run, params, pad, f_c, settle, n_loads=120):
     monotone cubic between them. A JSON-ready dict that says what it was computed with."""
     from scipy.interpolate import PchipInterpolator
     from ..track.equilibrium import equilibrium_of
-    f_ref = float(f_c) if f_c else REFERENCE_FILTER
-    t = run.time
-    h = float(t[1] - t[0])
-    require(np.allclose(np.diff(t), h, rtol=1e-9, atol=0.0),
-            "static_curve_deviation: needs rows at a constant step")
+    f_ref, t, h, edge, t_from, t_to, keep = _slow_setup(run, f_c, settle)
     fbar = zero_phase_low_pass(run.contact_force, h, f_ref)
     lo, hi = float(fbar.min()), float(fbar.max())
     if hi - lo < 1e-6 * hi:
@@ -266,15 +295,8 @@ def static_curve_deviation(run, params, pad, f_c, settle, n_loads=120):
         grid = np.linspace(lo, hi, n_loads)
         w0 = PchipInterpolator(grid, [equilibrium_of(params, pad, F).w0 for F in grid])(fbar)
     level = zero_phase_low_pass(run.rail_displacement - w0, h, f_ref)
-    edge = SETTLED / (2 * math.pi * f_ref)  # the filter's settling time at either end
-    t_from, t_to = max(float(settle), float(t[0]) + edge), float(t[-1]) - edge
-    keep = (t >= t_from) & (t <= t_to)
-    if not keep.any():  # said in the output, not refused: the bands are still compared
-        return {"max_relative_deviation": None, "from_time": t_from, "to_time": t_to,
-                "filter_frequency": f_ref,
-                "note": f"not computed: the run is too short, the {f_ref:g} Hz filter settles "
-                        f"in {edge:.3g} s from either end (and after --settle); lengthen "
-                        "--window"}
+    if not keep.any():
+        return _too_short(f_ref, edge, t_from, t_to)
     rel = np.abs(level[keep] / w0[keep])
     k = int(np.argmax(rel))
     return {"max_relative_deviation": float(rel[k]), "at_time": float(t[keep][k]),
@@ -284,13 +306,79 @@ def static_curve_deviation(run, params, pad, f_c, settle, n_loads=120):
                 "rail_displacement w(t) against the equilibrium w0 at the quasi-static load "
                 "F̄ (the contact force's slow part, the profile's load up to the wheel's "
                 "inertia): F̄ and w - w0(F̄) low-passed forward and backward (no lag) through "
-                f"the critically damped filter wc²/(s+wc)² at {f_ref:g} Hz ("
-                + ("the FMU's load_filter_frequency" if f_c else "the library's choice; the "
-                   "run's model has no load filter")
-                + f"), relative to w0(F̄), largest over t = {t_from:.4g} to {t_to:.4g} s (the "
-                f"filter settled: {edge:.3g} s from either end, and after --settle); w0 from "
-                f"railtrack.track.equilibrium at {n_loads} loads over {lo:.6g} to {hi:.6g} N, "
-                "monotone cubic between them")}
+                + _filter_words(f_ref, f_c, t_from, t_to, edge)
+                + f"; w0 from railtrack.track.equilibrium at {n_loads} loads over {lo:.6g} to "
+                f"{hi:.6g} N, monotone cubic between them")}
+
+
+NODES_PER_PERIOD = 25  # equilibrium solves per period of the filter frequency (2 Hz: 20 ms)
+MAX_NODES = 600
+
+
+def static_curve_deviation_wheels(run, params, pad, f_c, settle):
+    """:func:`static_curve_deviation` for several wheels (a
+    :class:`~railtrack.timedomain.cosim_wheels.MultiRun` under a load profile): each wheel's
+    rail level against the static equilibrium of the nonlinear rail under all the wheels'
+    quasi-static loads ``F̄_j`` at once
+    (:func:`railtrack.frequency.multiwheel.solve_bogie_equilibrium`: unequal loads, every
+    wheel's zones and their coupling through the rail). ``F̄_j`` moves with the
+    profile, not with a load grid, so the equilibrium is solved at
+    :data:`NODES_PER_PERIOD` instants per period of the filter frequency (at most
+    :data:`MAX_NODES`; ``F̄`` passes 4e-5 of its content beyond their Nyquist rate) and
+    ``w0_j`` is monotone cubic in time between them. Returns the worst wheel's
+    ``max_relative_deviation`` (with ``wheel``, ``at_time``, ``loads_at_it``) and
+    ``wheels``: per wheel ``max_relative_deviation``, ``at_time``, ``load_at_it``,
+    ``loads_at_it`` (every wheel's ``F̄`` then), N."""
+    from scipy.interpolate import PchipInterpolator
+    from ..frequency.multiwheel import solve_bogie_equilibrium
+    f_ref, t, h, edge, t_from, t_to, keep = _slow_setup(run, f_c, settle)
+    positions = np.asarray(run.meta["positions"], dtype=float)
+    N = positions.size
+    fbar = np.column_stack([zero_phase_low_pass(run.contact_force[:, j], h, f_ref)
+                            for j in range(N)])
+    variant = params.variant(pad)
+    law = variant.law
+
+    def w0_at(loads):
+        return solve_bogie_equilibrium(law, params.EI, positions, loads,
+                                       w_limit=variant.w_limit).w0
+    still = np.ptp(fbar, axis=0).max() < 1e-6 * fbar.max()
+    n = 1 if still else int(min(MAX_NODES, max(2, math.ceil(
+        (t[-1] - t[0]) * NODES_PER_PERIOD * f_ref) + 1)))
+    if still:
+        w0 = np.tile(w0_at(fbar.mean(axis=0)), (t.size, 1))
+    else:
+        tn = np.linspace(t[0], t[-1], n)
+        nodes = np.array([w0_at([np.interp(tk, t, fbar[:, j]) for j in range(N)])
+                          for tk in tn])
+        w0 = PchipInterpolator(tn, nodes, axis=0)(t)
+    level = np.column_stack([zero_phase_low_pass(run.rail_displacement[:, j] - w0[:, j], h,
+                                                 f_ref) for j in range(N)])
+    if not keep.any():
+        return {**_too_short(f_ref, edge, t_from, t_to), "wheels": None}
+    rel = np.abs(level[keep] / w0[keep])  # (rows kept, N)
+    tk, fk = t[keep], fbar[keep]
+    wheels = []
+    for j in range(N):
+        k = int(np.argmax(rel[:, j]))
+        wheels.append({"wheel": j + 1, "max_relative_deviation": float(rel[k, j]),
+                       "at_time": float(tk[k]), "load_at_it": float(fk[k, j]),
+                       "loads_at_it": fk[k].tolist()})
+    worst = max(wheels, key=lambda w: w["max_relative_deviation"])
+    return {"max_relative_deviation": worst["max_relative_deviation"],
+            "wheel": worst["wheel"], "at_time": worst["at_time"],
+            "loads_at_it": worst["loads_at_it"], "from_time": t_from, "to_time": t_to,
+            "filter_frequency": f_ref, "wheels": wheels,
+            "computed_with": (
+                "each wheel's rail_displacement_J against the static equilibrium of the "
+                "nonlinear rail under every wheel's quasi-static load F̄_J at once (the "
+                "contact forces' slow parts, each the wheel's profile load up to its "
+                "inertia): F̄_J and w_J - w0_J(F̄) low-passed forward and backward (no lag) "
+                "through " + _filter_words(f_ref, f_c, t_from, t_to, edge)
+                + f"; w0_J from railtrack.frequency.multiwheel.solve_bogie_equilibrium "
+                f"(unequal loads) at {n} instants"
+                + ("" if still else f" {(t[-1] - t[0]) / (n - 1):.3g} s apart, monotone "
+                   "cubic in time between them"))}
 
 
 class MultiProfileRun(MultiRun):

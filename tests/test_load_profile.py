@@ -247,8 +247,7 @@ def test_compare_cli_with_a_load_profile(tmp_path, capsys, fmus):
     bad.write_text("time,load\n0,60000\n0.3,160000\n")
     for extra, needle in ((["--load", "5e4"], "--load with --load-profile"),
                           (["--load-profile", str(bad)], "a load of the profile 160000 N is "
-                                                         "outside"),
-                          (["--wheels", "2", "--spacing", "2.5"], "are for one wheel")):
+                                                         "outside")):
         capsys.readouterr()
         assert cli_main(args + extra) == 2
         assert needle in capsys.readouterr().err

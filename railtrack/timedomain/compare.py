@@ -270,21 +270,21 @@ def compare_random_wheels(params, positions, pad="medium", window=4.0, settle=0.
         if profile is None:
             run = simulate_wheels(track, params, rough, settle + window, step, speed,
                                   progress, ramp=0.1 * settle, tolerance=tolerance)
-        else:  # run on past the window by the slow filter's settling time: its ends
-            # follow the end values, dynamics and all (measured: 11 dB at 630 Hz in one
-            # wheel's velocity when the window ended with the run)
-            from .loadprofile import SETTLED, simulate_wheels_with_profile
-            tail = step * math.ceil(SETTLED / (2 * math.pi * SLOW) / step)
-            run = simulate_wheels_with_profile(track, params, rough, profile,
-                                               settle + window + tail, step, speed,
-                                               ramp=0.1 * settle, progress=progress,
-                                               tolerance=tolerance)
+        else:
+            from .loadprofile import simulate_wheels_with_profile
+            run = simulate_wheels_with_profile(track, params, rough, profile, settle + window,
+                                               step, speed, ramp=0.1 * settle,
+                                               progress=progress, tolerance=tolerance)
     finally:
         track.close()
     centre, lower, upper = third_octave_bands(31.5, 630.0)
     k0, n = int(round(settle / step)), int(round(window / step))
+    # the slow part is taken of the window alone: the filter's ends (odd reflection) then
+    # meet at both ends of the window, which keeps its periodic continuation continuous
+    # (of the whole run, one end follows the run's last value: measured up to 11 dB at
+    # 630 Hz in a wheel's velocity; 2 dB with the run longer than the window)
     out = {"time_domain": {q: np.stack([window_band_rms(
-        _dynamic(getattr(run, _series(q))[:, j], step, profile)[k0:k0 + n], step, lower,
+        _dynamic(getattr(run, _series(q))[k0:k0 + n, j], step, profile), step, lower,
         upper) for j in range(N)]) for q in QUANTITIES}}
     for law in ("causal", "hysteretic"):
         fd = bogie_band_spectra(params, pad, positions, law, 31.5, 630.0, equilibrium=eq,

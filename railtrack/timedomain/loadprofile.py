@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ParameterError, require
+from ..errors import ConvergenceError, ParameterError, require
 from .cosim import Run, _rate_of, simulate, top_frequency
 from .cosim_wheels import MultiRun
 
@@ -339,19 +339,29 @@ def static_curve_deviation_wheels(run, params, pad, f_c, settle):
     variant = params.variant(pad)
     law = variant.law
 
-    def w0_at(loads):
-        return solve_bogie_equilibrium(law, params.EI, positions, loads,
-                                       w_limit=variant.w_limit).w0
+    def w0_at(loads):  # None where the solver cannot resolve the zones (a layout change)
+        try:
+            return solve_bogie_equilibrium(law, params.EI, positions, loads,
+                                           w_limit=variant.w_limit).w0
+        except ConvergenceError:
+            return None
     still = np.ptp(fbar, axis=0).max() < 1e-6 * fbar.max()
     n = 1 if still else int(min(MAX_NODES, max(2, math.ceil(
         (t[-1] - t[0]) * NODES_PER_PERIOD * f_ref) + 1)))
-    if still:
-        w0 = np.tile(w0_at(fbar.mean(axis=0)), (t.size, 1))
+    tn = np.linspace(t[0], t[-1], n) if not still else t[:1]
+    solved = [w0_at([np.interp(tk, t, fbar[:, j]) for j in range(N)]) if not still else
+              w0_at(fbar.mean(axis=0)) for tk in tn]
+    ok = np.array([w is not None for w in solved])
+    dropped = int((~ok).sum())
+    if still and ok.all():
+        w0 = np.tile(solved[0], (t.size, 1))
+    elif ok.sum() >= 2:
+        w0 = PchipInterpolator(tn[ok], np.array([w for w in solved if w is not None]),
+                               axis=0)(t)
     else:
-        tn = np.linspace(t[0], t[-1], n)
-        nodes = np.array([w0_at([np.interp(tk, t, fbar[:, j]) for j in range(N)])
-                          for tk in tn])
-        w0 = PchipInterpolator(tn, nodes, axis=0)(t)
+        return {"max_relative_deviation": None, "wheels": None, "filter_frequency": f_ref,
+                "note": "not computed: the equilibrium under the wheels' loads did not "
+                        "converge (a zone layout change of the rail under them)"}
     level = np.column_stack([zero_phase_low_pass(run.rail_displacement[:, j] - w0[:, j], h,
                                                  f_ref) for j in range(N)])
     if not keep.any():
@@ -378,7 +388,14 @@ def static_curve_deviation_wheels(run, params, pad, f_c, settle):
                 + f"; w0_J from railtrack.frequency.multiwheel.solve_bogie_equilibrium "
                 f"(unequal loads) at {n} instants"
                 + ("" if still else f" {(t[-1] - t[0]) / (n - 1):.3g} s apart, monotone "
-                   "cubic in time between them"))}
+                   "cubic in time between them")
+                + (f" ({dropped} of them left out: the solver did not converge there, at a "
+                   "zone layout change)" if dropped else "")),
+            "equilibrium_nodes_left_out": dropped,
+            "note": "an upper bound, not yet validated: near to_time the filters' end effect "
+                    "(the contact force's dynamic last value) is not bounded (measured: "
+                    "3.3e-3 at to_time where moving averages and the finite-difference beam "
+                    "give 7.4e-4 15 ms earlier; tests/test_compare_wheels_profile.py)"}
 
 
 class MultiProfileRun(MultiRun):

@@ -78,6 +78,8 @@ def test_bands_against_the_bogie_frequency_domain_at_the_mean_load(runs, capsys)
             ref = np.interp(centre, fd["band_centre"], np.array(fd[q])[j])
             worst = max(worst, float(np.abs(20 * np.log10(res["time_domain"][q][j]
                                                           / ref)).max()))
+            # the comparison's own frequency domain is that spectrum (the same load)
+            assert np.max(np.abs(res["causal"][q][j] / ref - 1)) <= 1e-9
     print(f"compare --wheels 2 --load-profile, common load {mean:.0f} N: worst band "
           f"{worst:.3f} dB")
     # measured 0.62 dB (the 31.5 and 63 Hz bands of one 1.6 s realisation: the mean load is

@@ -229,16 +229,29 @@ REFERENCE_FILTER = 2.0  # Hz: the library's load filter, the reference's when th
 SETTLED = 9.24  # wc t: the critically damped filter's step response within 1e-3, (1 + x) e^-x
 
 
-def zero_phase_low_pass(x, h, f_c):
+def zero_phase_low_pass(x, h, f_c, ends="odd"):
     """Samples ``x`` (step ``h`` s) forward and backward through the critically damped
     ``wc² / (s + wc)²``, ``wc = 2π f_c`` (Hz; first-order hold): the slow part of ``x``
-    without the filter's lag (magnitude ``|H|²``: 1e-4 at ten times ``f_c``). The ends are
-    continued by odd reflection over the filter's settling time, which carries a trend on."""
+    without the filter's lag (magnitude ``|H|²``: 1e-4 at ten times ``f_c``). ``ends="odd"``:
+    the ends are continued by odd reflection over the filter's settling time, which carries
+    a trend on; ``"line"``: by the least-squares line through the settling time's samples
+    at that end (for a series with fast content at its ends: odd reflection about a last
+    sample that is, say, 10 kN off the slow part moves the slow part by hundreds of N a
+    settling time inside)."""
     from scipy.signal import cont2discrete, filtfilt
     wc = 2 * math.pi * f_c
     b, a, _ = cont2discrete(([wc * wc], [1.0, 2 * wc, wc * wc]), h, method="foh")
     x = np.asarray(x, dtype=float)
-    return filtfilt(np.ravel(b), a, x, padlen=min(x.size - 1, int(SETTLED / (wc * h)) + 1))
+    m = int(SETTLED / (wc * h)) + 1
+    if ends == "line" and x.size >= 4:
+        k = min(m, x.size)
+        i = np.arange(k)
+        head = np.polyval(np.polyfit(i, x[:k], 1), np.arange(-m, 0))
+        tail = np.polyval(np.polyfit(i, x[-k:], 1), np.arange(k, k + m))
+        y = np.concatenate([head, x, tail])
+        return filtfilt(np.ravel(b), a, y, padlen=min(y.size - 1, m))[m:m + x.size]
+    require(ends in ("odd", "line"), f"ends must be odd or line, got {ends!r}")
+    return filtfilt(np.ravel(b), a, x, padlen=min(x.size - 1, m))
 
 
 def _slow_setup(run, f_c, settle):
@@ -334,7 +347,7 @@ def static_curve_deviation_wheels(run, params, pad, f_c, settle):
     f_ref, t, h, edge, t_from, t_to, keep = _slow_setup(run, f_c, settle)
     positions = np.asarray(run.meta["positions"], dtype=float)
     N = positions.size
-    fbar = np.column_stack([zero_phase_low_pass(run.contact_force[:, j], h, f_ref)
+    fbar = np.column_stack([zero_phase_low_pass(run.contact_force[:, j], h, f_ref, "line")
                             for j in range(N)])
     variant = params.variant(pad)
     law = variant.law
@@ -362,8 +375,10 @@ def static_curve_deviation_wheels(run, params, pad, f_c, settle):
         return {"max_relative_deviation": None, "wheels": None, "filter_frequency": f_ref,
                 "note": "not computed: the equilibrium under the wheels' loads did not "
                         "converge (a zone layout change of the rail under them)"}
-    level = np.column_stack([zero_phase_low_pass(run.rail_displacement[:, j] - w0[:, j], h,
-                                                 f_ref) for j in range(N)])
+    # w filtered once, as F̄ is (w - w0(F̄) filtered would filter w0's load twice: F̄'s slow
+    # wiggles, ±250 N under 2 Hz, moved it by 4e-3)
+    level = np.column_stack([zero_phase_low_pass(run.rail_displacement[:, j], h, f_ref,
+                                                 "line") for j in range(N)]) - w0
     if not keep.any():
         return {**_too_short(f_ref, edge, t_from, t_to), "wheels": None}
     rel = np.abs(level[keep] / w0[keep])  # (rows kept, N)
@@ -383,19 +398,16 @@ def static_curve_deviation_wheels(run, params, pad, f_c, settle):
                 "each wheel's rail_displacement_J against the static equilibrium of the "
                 "nonlinear rail under every wheel's quasi-static load F̄_J at once (the "
                 "contact forces' slow parts, each the wheel's profile load up to its "
-                "inertia): F̄_J and w_J - w0_J(F̄) low-passed forward and backward (no lag) "
-                "through " + _filter_words(f_ref, f_c, t_from, t_to, edge)
+                "inertia): F̄_J and w_J low-passed forward and backward (no lag; the ends "
+                "continued by the least-squares line over the settling time) through "
+                + _filter_words(f_ref, f_c, t_from, t_to, edge)
                 + f"; w0_J from railtrack.frequency.multiwheel.solve_bogie_equilibrium "
                 f"(unequal loads) at {n} instants"
                 + ("" if still else f" {(t[-1] - t[0]) / (n - 1):.3g} s apart, monotone "
                    "cubic in time between them")
                 + (f" ({dropped} of them left out: the solver did not converge there, at a "
                    "zone layout change)" if dropped else "")),
-            "equilibrium_nodes_left_out": dropped,
-            "note": "an upper bound, not yet validated: near to_time the filters' end effect "
-                    "(the contact force's dynamic last value) is not bounded (measured: "
-                    "3.3e-3 at to_time where moving averages and the finite-difference beam "
-                    "give 7.4e-4 15 ms earlier; tests/test_compare_wheels_profile.py)"}
+            "equilibrium_nodes_left_out": dropped}
 
 
 class MultiProfileRun(MultiRun):

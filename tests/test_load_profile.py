@@ -220,7 +220,7 @@ def test_compare_with_a_load_profile(params, fmus, capsys):
     # constant load, 0.25 dB, plus the quasi-stationary approximation); 0.9 dB with the slow
     # part left in (the load drop leaks into the top bands of the wheel's velocity)
     assert worst["quasi-stationary"] <= 0.7
-    assert level[2.0] <= 3e-3 and got[2.0] <= 3e-3  # measured 2.8e-4 and 4.1e-4
+    assert level[2.0] <= 3e-3 and got[2.0] <= 3e-3  # measured 2.8e-4 and 2e-5
     assert level[0.0] >= 5e-3  # the fixed-load model misses the load drop (8e-3)
     assert abs(got[0.0] / level[0.0] - 1) <= 0.2  # the reported measure is the test's
 

@@ -300,14 +300,15 @@ def static_curve_deviation(run, params, pad, f_c, settle, n_loads=120):
     from scipy.interpolate import PchipInterpolator
     from ..track.equilibrium import equilibrium_of
     f_ref, t, h, edge, t_from, t_to, keep = _slow_setup(run, f_c, settle)
-    fbar = zero_phase_low_pass(run.contact_force, h, f_ref)
+    fbar = zero_phase_low_pass(run.contact_force, h, f_ref, "line")
     lo, hi = float(fbar.min()), float(fbar.max())
     if hi - lo < 1e-6 * hi:
         w0 = np.full_like(fbar, equilibrium_of(params, pad, 0.5 * (lo + hi)).w0)
     else:
         grid = np.linspace(lo, hi, n_loads)
         w0 = PchipInterpolator(grid, [equilibrium_of(params, pad, F).w0 for F in grid])(fbar)
-    level = zero_phase_low_pass(run.rail_displacement - w0, h, f_ref)
+    # w filtered once, as F̄ is (see static_curve_deviation_wheels)
+    level = zero_phase_low_pass(run.rail_displacement, h, f_ref, "line") - w0
     if not keep.any():
         return _too_short(f_ref, edge, t_from, t_to)
     rel = np.abs(level[keep] / w0[keep])
@@ -318,7 +319,8 @@ def static_curve_deviation(run, params, pad, f_c, settle, n_loads=120):
             "computed_with": (
                 "rail_displacement w(t) against the equilibrium w0 at the quasi-static load "
                 "F̄ (the contact force's slow part, the profile's load up to the wheel's "
-                "inertia): F̄ and w - w0(F̄) low-passed forward and backward (no lag) through "
+                "inertia): F̄ and w low-passed forward and backward (no lag; the ends "
+                "continued by the least-squares line over the settling time) through "
                 + _filter_words(f_ref, f_c, t_from, t_to, edge)
                 + f"; w0 from railtrack.track.equilibrium at {n_loads} loads over {lo:.6g} to "
                 f"{hi:.6g} N, monotone cubic between them")}

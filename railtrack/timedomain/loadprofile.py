@@ -235,9 +235,10 @@ def zero_phase_low_pass(x, h, f_c, ends="odd"):
     without the filter's lag (magnitude ``|H|²``: 1e-4 at ten times ``f_c``). ``ends="odd"``:
     the ends are continued by odd reflection over the filter's settling time, which carries
     a trend on; ``"line"``: by the least-squares line through the settling time's samples
-    at that end (for a series with fast content at its ends: odd reflection about a last
-    sample that is, say, 10 kN off the slow part moves the slow part by hundreds of N a
-    settling time inside)."""
+    at that end, for a series with fast content at its ends (odd reflection about a last
+    contact force 11.6 kN below the slow part took the slow part from 40 to 34.6 kN 0.1 s
+    before the end, where the equilibrium solver then failed; a settling time inside the
+    two agree)."""
     from scipy.signal import cont2discrete, filtfilt
     wc = 2 * math.pi * f_c
     b, a, _ = cont2discrete(([wc * wc], [1.0, 2 * wc, wc * wc]), h, method="foh")

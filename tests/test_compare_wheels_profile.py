@@ -32,8 +32,7 @@ WINDOW, SETTLE = 1.6, 0.3  # the 2 Hz filter settled from 0.735 to 1.165 s
 def cli_json(argv, capsys):
     capsys.readouterr()
     assert cli_main(argv + ["--json"]) == 0
-    out = capsys.readouterr().out  # the native FMU's logger writes its warning on stdout
-    return json.loads(out[out.index("\n{") + 1:] if not out.startswith("{") else out)
+    return json.loads(capsys.readouterr().out)  # the FMU's log on stderr: pure JSON
 
 
 @pytest.fixture(scope="module")

@@ -103,6 +103,20 @@ def test_the_load_filter_ends_on_the_fd_beam_at_a_1ms_step(profile_csv, params, 
     assert err <= 2e-5  # measured 7.4e-6 (the FMU's static rule 7e-6)
 
 
+def test_json_is_alone_on_stdout_with_the_fmus_warning_on_stderr(profile_csv, capsys):
+    """Unequal start loads make the native multi-port FMU log a warning through fmpy's
+    default logger, which prints to stdout: during a command it goes to stderr, and
+    ``--json`` leaves one JSON document on stdout."""
+    out = profile_csv.parent / "run_json.csv"
+    args = _args(profile_csv, out, "--fmu", "native", "--json")
+    args[args.index("--duration") + 1] = "0.05"
+    capsys.readouterr()
+    assert cli_main(args) == 0
+    got = capsys.readouterr()
+    assert json.loads(got.out)["metadata"] == str(out.with_suffix(".json"))
+    assert "per-wheel loads: the dynamic model is the common-load one" in got.err, got.err
+
+
 def test_one_load_column_applies_to_every_wheel_and_others_are_refused(tmp_path):
     """``time,load`` gives every wheel that load; 3 columns for 2 wheels are refused naming
     the file and the count."""

@@ -28,6 +28,7 @@ above it in this list; ``tests/test_layout.py`` checks it):
 - :mod:`~railtrack.cli.study`: ``study``; :mod:`~railtrack.cli.build`: ``build-fmu``;
 - :mod:`~railtrack.cli.parser`: the argparse parser; this module: :func:`main`.
 """
+import contextlib
 import importlib.util
 import sys
 
@@ -73,7 +74,11 @@ def main(argv=None):
         return 130
     try:
         _check_extras(args)
-        status = args.func(args)
+        # the result on stdout, nothing else: what else prints there while the command runs
+        # (an FMU's log messages through fmpy's default logger) goes to stderr
+        args.stdout = sys.stdout
+        with contextlib.redirect_stdout(sys.stderr):
+            status = args.func(args)
     except RailtrackError as exc:
         print(f"railtrack: error: {exc}", file=sys.stderr)
         return 2

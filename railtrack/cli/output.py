@@ -1,5 +1,9 @@
 """What the commands print: ``--json`` (one JSON document on stdout), ``--csv`` or an
-aligned text table (:func:`table`), progress and logs on stderr (:func:`log`)."""
+aligned text table (:func:`table`), progress and logs on stderr (:func:`log`).
+
+While a command runs, :func:`railtrack.cli.main` sends everything else that prints to
+stdout (an FMU's log messages through fmpy's logger) to stderr; the command's result goes
+to ``args.stdout``, the stdout it started with."""
 import json
 import sys
 
@@ -14,13 +18,18 @@ def cplx(z):
     return {"real": z.real.tolist(), "imag": z.imag.tolist()}
 
 
+def _stdout(args):
+    return getattr(args, "stdout", None) or sys.stdout
+
+
 def emit(args, doc, text=None):
     """Print ``doc`` as JSON with ``--json``, else ``text`` (or an indented JSON dump)."""
+    out = _stdout(args)
     if args.json:
-        json.dump(doc, sys.stdout, allow_nan=False)
-        sys.stdout.write("\n")
+        json.dump(doc, out, allow_nan=False)
+        out.write("\n")
     else:
-        print(text if text is not None else json.dumps(doc, indent=1))
+        print(text if text is not None else json.dumps(doc, indent=1), file=out)
 
 
 def log(msg):
@@ -49,4 +58,4 @@ def table(args, doc, columns, text_columns=None, comment=None):
             "  ".join(f"{x:{w}.6g}" for x, w in zip(row, width)) for row in data]
         if comment:
             lines.insert(0, f"# {comment}")
-    print("\n".join(lines))
+    print("\n".join(lines), file=_stdout(args))

@@ -19,6 +19,7 @@ the grid models, the static curve and the blend origins; no fit records or dense
 """
 import json
 import shutil
+import sys
 import zipfile
 from pathlib import Path
 from xml.dom.minidom import parseString
@@ -143,6 +144,19 @@ def compact_load_fits(doc):
     return out
 
 
+def _check_builder(builder):
+    """Refuse a PythonFMU builder without its prebuilt binaries (a copy of the package from
+    an FMU's resources, imported by a slave that ran in this process), which would build an
+    FMU without ``binaries/``."""
+    here = Path(sys.modules[builder.__module__].__file__).parent
+    binaries = here / "resources" / "binaries"
+    if not any(f.suffix in (".so", ".dll", ".dylib") for f in binaries.rglob("*")):
+        raise RailtrackError(f"building the FMU: the pythonfmu package in use ({here}) has no "
+                             "prebuilt binaries (an FMU's runtime copy, imported when a "
+                             "PythonFMU ran in this process before pythonfmu was); build in "
+                             "a new process")
+
+
 def build_fmu(out=DEFAULT_OUT, params_path=None, positions=None, export=None):
     """Build ``out/RailTrack.fmu``; returns its path.
 
@@ -159,6 +173,7 @@ def build_fmu(out=DEFAULT_OUT, params_path=None, positions=None, export=None):
     """
     export = export_choice(export)
     FmuBuilder = need("pythonfmu", "building the FMU").FmuBuilder
+    _check_builder(FmuBuilder)
 
     params = load_parameters(params_path)
     docs = fit_documents(params, positions)

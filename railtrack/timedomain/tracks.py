@@ -71,6 +71,17 @@ def _safe_temp_root():
                          "FMU into; set TMPDIR to one")
 
 
+def _installed_pythonfmu():
+    """Import the installed PythonFMU, if any, before a PythonFMU slave runs in this process:
+    the slave imports ``pythonfmu``, and without it in ``sys.modules`` it takes the copy in
+    the FMU's resources, a folder removed when the FMU closes; a later ``build_fmu`` in the
+    process then built from that copy an FMU without binaries."""
+    try:
+        import pythonfmu  # noqa: F401
+    except ImportError:  # running FMUs needs no PythonFMU installed
+        pass
+
+
 class TrackFMU:
     """Thin driver of the track FMU through fmpy's ``FMU2Slave``: one instance, one wheel.
 
@@ -124,6 +135,7 @@ class TrackFMU:
                     "grid: 'railtrack fit --load-grid --write --positions ...', then "
                     "'build-fmu')")
         self.stateful = bool(md.coSimulation.canGetAndSetFMUstate)
+        _installed_pythonfmu()
         self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._unzipped,
                               modelIdentifier=md.coSimulation.modelIdentifier,
                               instanceName=instance_name)

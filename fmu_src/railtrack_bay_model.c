@@ -266,7 +266,7 @@ int rt_select(rt_instance *m)
     return RT_OK;
 }
 
-/* ---- exact step coefficients (the one-wheel model's, railtrack_model.c) ---------------- */
+/* ---- exact step coefficients (the one-wheel model's, railtrack_step.c) ----------------- */
 
 static const rt_coeffs *coeffs(rt_instance *m, double h)
 {

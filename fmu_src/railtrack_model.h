@@ -40,7 +40,7 @@
  * wheels, refused), model
  * exchange runs the same load-scheduled model as a continuous-time parameter-varying state
  * equation: states every grid fit's modal states, then Fm and Fm', x_i' = A_i x_i + B_i (F - Fm), the filter's equation above, the outputs those of
- * the co-simulation (sched_outputs). The fixed-load model uses the blend's states only (the
+ * the co-simulation (rt_sched_outputs). The fixed-load model uses the blend's states only (the
  * rest stay 0).
  *
  * C99, no global mutable state, no allocation and no I/O in the stepping path: messages

@@ -1,5 +1,5 @@
 /* Complex helpers and the phi-functions of the exact modal step, shared by the one-wheel
- * model (railtrack_model.c) and the bay model (railtrack_bay_model.c). C99, header only:
+ * model (railtrack_step.c) and the bay model (railtrack_bay_model.c). C99, header only:
  * static functions, no state. */
 #ifndef RAILTRACK_PHI_H
 #define RAILTRACK_PHI_H

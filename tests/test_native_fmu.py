@@ -293,8 +293,11 @@ def test_win64_binary_exports_every_fmi_function(fmus, tmp_path, kind, member, f
 def test_no_generated_file_is_committed():
     src = Path(__file__).parent.parent / "fmu_src"
     assert not (src / "railtrack_fits.h").exists()
-    text = (src / "railtrack_model.c").read_text()
-    assert not re.search(r"\d\.\d{12,}", text), "fit numbers must come from the generator"
+    from railtrack.fmu.native import MODEL_SOURCES
+    for name in MODEL_SOURCES:
+        text = (src / name).read_text()
+        assert not re.search(r"\d\.\d{12,}", text), \
+            f"{name}: fit numbers must come from the generator"
 
 
 def test_libcosim_runs_the_native_fmu(params, fmus):

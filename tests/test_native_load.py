@@ -653,17 +653,24 @@ def test_valgrind_clean_at_a_non_grid_load_and_scheduled(unzipped, host, kind, s
     assert "ERROR SUMMARY: 0 errors" in res.stderr
 
 
-@pytest.mark.parametrize("kind,iface", [("native", "railtrack_fmi2.c"),
-                                        ("native3", "railtrack_fmi3.c")])
-def test_sources_compile_clean_under_strict_warnings(fmus, tmp_path, kind, iface):
-    """-pedantic -Wshadow -Wconversion on top of the build's flags (gcc; the build itself
-    keeps CFLAGS, since MinGW's isfinite trips -Wconversion)."""
+@pytest.mark.parametrize("kind", ["native", "native3"])
+def test_sources_compile_clean_under_strict_warnings(fmus, tmp_path, kind):
+    """The C files the FMU lists (FMI 2.0 ``SourceFiles``, FMI 3.0 ``buildDescription.xml``:
+    what a host that builds from sources compiles) are every C file of its ``sources/`` and
+    compile clean from that folder alone, -pedantic -Wshadow -Wconversion on top of the
+    build's flags (gcc; the build itself keeps CFLAGS, since MinGW's isfinite trips
+    -Wconversion)."""
+    import re
     from railtrack.fmu.native import CFLAGS
     with zipfile.ZipFile(fmus[kind]) as z:
         z.extractall(tmp_path)
+        listing = z.read("modelDescription.xml" if kind == "native"
+                         else "sources/buildDescription.xml").decode()
     src = tmp_path / "sources"
+    listed = list(dict.fromkeys(re.findall(r'<(?:Source)?File name="([^"]+)"', listing)))
+    assert sorted(listed) == sorted(p.name for p in src.glob("*.c")), listed
     res = subprocess.run(["cc", *CFLAGS, "-pedantic", "-Wshadow", "-Wconversion", "-shared",
-                          "-fPIC", f"-I{src}", str(src / "railtrack_model.c"), str(src / iface),
+                          "-fPIC", f"-I{src}", *(str(src / f) for f in listed),
                           "-o", str(tmp_path / "x.so"), "-lm"], capture_output=True, text=True)
     assert res.returncode == 0 and not res.stderr, res.stderr
 

@@ -232,14 +232,18 @@ def fit_header(docs, guid2, guid3, load_fits=None, me_scheduled=False):
         "    const char *pad;",
         "    int first, count;",
         "    double load_min, load_max, nominal;",
-        "} rt_pad;", "", "#ifdef RT_FITS_DATA",
-        "static const rt_pad RT_PADS[RT_N_PADS] = {"]
+        "} rt_pad;", "",
+        "/* the tables: defined once, in the model file that defines RT_FITS_DATA; the model's",
+        " * other files read them through these declarations (one copy in the binary) */",
+        "extern const rt_pad RT_PADS[RT_N_PADS];", "extern const rt_fit RT_FITS[RT_N_FITS];",
+        "#ifdef RT_FITS_DATA",
+        "const rt_pad RT_PADS[RT_N_PADS] = {"]
     k = 0
     for s in sets:
         lines.append(f"    {{{_cstr(s['pad'])}, {k}, {len(s['fits'])}, {_c(s['load_min'])}, "
                      f"{_c(s['load_max'])}, {_c(s['nominal'])}}},")
         k += len(s["fits"])
-    lines += ["};", "static const rt_fit RT_FITS[RT_N_FITS] = {"]
+    lines += ["};", "const rt_fit RT_FITS[RT_N_FITS] = {"]
     k = 0
     for s in sets:
         origins = list(s["origins"]) + [0.0]

@@ -1,8 +1,8 @@
 """The native (C) track FMUs: ``RailTrackNative.fmu`` (FMI 2.0) and ``RailTrackNative3.fmu``
 (FMI 3.0), each co-simulation and model exchange in one archive.
 
-The C model lives in ``fmu_src/`` (``railtrack_model.c`` and one interface file per FMI
-version). The fit numbers are not in it: :func:`railtrack.fmu.ctables.fit_header` writes them into
+The C model lives in ``fmu_src/`` (:data:`MODEL_SOURCES`: ``railtrack_model.c``,
+``railtrack_step.c``, ``railtrack_vars.c``, and one interface file per FMI version). The fit numbers are not in it: :func:`railtrack.fmu.ctables.fit_header` writes them into
 ``railtrack_fits.h`` at build time (17 significant digits, so the C doubles are the JSON
 doubles): for one wheel every grid fit of ``models/load_fits`` (the FMU serves any
 ``static_load`` of the range by the blend of two neighbours, and the load-scheduled model
@@ -29,14 +29,15 @@ from .ctables import (  # noqa: F401  (modal_blocks, pad_sets, ...: public here 
     served_range, state_counts, state_value_references)
 
 __all__ = ["NATIVE2_NAME", "NATIVE3_NAME", "modal_blocks", "fit_header", "build_native",
-           "model_description", "C_SOURCES", "CFLAGS", "pad_sets", "state_counts",
-           "served_range", "documentation", "default_experiment_xml"]
+           "model_description", "MODEL_SOURCES", "C_SOURCES", "CFLAGS", "pad_sets",
+           "state_counts", "served_range", "documentation", "default_experiment_xml"]
 
 NATIVE2_NAME = "RailTrackNative"
 NATIVE3_NAME = "RailTrackNative3"
-C_SOURCES = {"2.0": ("railtrack_model.c", "railtrack_fmi2.c"),
-             "3.0": ("railtrack_model.c", "railtrack_fmi3.c")}
-HEADERS = ("railtrack_model.h", "railtrack_phi.h")
+MODEL_SOURCES = ("railtrack_model.c", "railtrack_step.c", "railtrack_vars.c")
+C_SOURCES = {"2.0": MODEL_SOURCES + ("railtrack_fmi2.c",),
+             "3.0": MODEL_SOURCES + ("railtrack_fmi3.c",)}
+HEADERS = ("railtrack_model.h", "railtrack_internal.h", "railtrack_phi.h")
 FMI_HEADERS = {"2.0": ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
                "3.0": ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")}
 CFLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-fvisibility=hidden")

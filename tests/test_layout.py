@@ -152,3 +152,14 @@ def test_a_module_is_within_the_size_limit(path, dotted):
     if rel in OVER_THE_LIMIT:
         pytest.skip(f"{rel}: {n} lines, being split")
     assert n <= MAX_LINES, f"railtrack/{rel} has {n} lines, more than {MAX_LINES}: split it"
+
+
+@pytest.mark.parametrize("path", sorted(p for p in (ROOT / "fmu_src").rglob("*")
+                                        if p.suffix in (".c", ".h")),
+                         ids=lambda p: p.relative_to(ROOT).as_posix())
+def test_a_c_source_is_within_the_size_limit(path):
+    """The FMUs' C sources keep the modules' limit too (railtrack_model.c had grown to 1348
+    lines before its split)."""
+    n = len(path.read_text().splitlines())
+    assert n <= MAX_LINES, (f"{path.relative_to(ROOT).as_posix()} has {n} lines, more than "
+                            f"{MAX_LINES}: split it")

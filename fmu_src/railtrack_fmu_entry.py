@@ -8,9 +8,10 @@ this module's namespace that it never took. Two consequences, both handled here:
 
 - the slave's classes defined in this script would leak with every instance (measured
   131 kB per instantiate/free cycle): ``railtrack_fmu`` is loaded once per process and per
-  text of the file (two FMUs with different slave code in one process each keep their own),
-  under a name of its own, so that nothing else in the process (a build, a test that
-  imports the file) is mixed up with it;
+  text of it and of ``railtrack_fmu_models.py`` (the models it loads from beside itself:
+  two FMUs with different slave code in one process each keep their own), under a name of
+  its own, so that nothing else in the process (a build, a test that imports the file) is
+  mixed up with it;
 - the namespace would be freed while in use after a few instantiations (a crash) once
   nothing else holds it: each such execution adds the reference that PythonFMU drops.
 """
@@ -18,7 +19,10 @@ import ctypes
 import hashlib
 import importlib.machinery
 import importlib.util
+import os
 import sys
+
+MODELS = "railtrack_fmu_models.py"  # beside the slave, which loads it (its MODELS_FILE)
 
 if locals() is not globals():  # executed by PythonFMU's class search, not imported
     ctypes.pythonapi.Py_IncRef(ctypes.py_object(globals()))
@@ -27,8 +31,11 @@ if locals() is not globals():  # executed by PythonFMU's class search, not impor
 def _slave_class():
     # PythonFMU has put this FMU's resources folder first on sys.path
     spec = importlib.machinery.PathFinder.find_spec("railtrack_fmu", sys.path)
-    with open(spec.origin, "rb") as f:
-        key = "railtrack_fmu_" + hashlib.sha256(f.read()).hexdigest()[:16]
+    digest = hashlib.sha256()
+    for path in (spec.origin, os.path.join(os.path.dirname(spec.origin), MODELS)):
+        with open(path, "rb") as f:
+            digest.update(f.read())
+    key = "railtrack_fmu_" + digest.hexdigest()[:16]
     module = sys.modules.get(key)
     if module is None:
         spec = importlib.util.spec_from_file_location(key, spec.origin)

@@ -6,6 +6,7 @@ setter, and says fmi2Fatal from exit-initialisation), the test says what each ki
 The native FMUs' own checks (C host, polynomial forces, model exchange, rebuild, valgrind,
 Windows) are in ``tests/test_native_fmu.py``.
 """
+import ast
 import contextlib
 
 import numpy as np
@@ -13,7 +14,7 @@ import pytest
 from fmpy import simulate_fmu
 from fmpy.validation import validate_fmu
 
-from fmu_driver import (KINDS, Slave, edited_fmu, fmpy_simulate, reference_run,
+from fmu_driver import (KINDS, Slave, edited_fmu, fmpy_simulate, reference_run, run_python,
                         steps_and_forces, unzipped)  # noqa: F401 (a fixture)
 from railtrack.fmu.build import build_fmus
 from railtrack.fmu.pyexport import EXCEPTION_STATUS, export_choice
@@ -249,6 +250,63 @@ def test_fixed_parameters_after_initialisation_and_bad_references_are_refused(
     assert list(a.fmu.getString([a.vr["pad"]])) in ([b"medium"], ["medium"])
     assert a.step(params.load - 1e3, 1e-5) == b.step(params.load - 1e3, 1e-5)
     a.close(), b.close()
+
+
+TWO_FMUS = """
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+steps = {steps!r}
+
+def run(*paths):
+    fmus = []
+    for k, path in enumerate(paths):
+        md = read_model_description(path)
+        f = FMU2Slave(guid=md.guid, unzipDirectory=extract(path), instanceName=f"w{{k}}",
+                      modelIdentifier=md.coSimulation.modelIdentifier)
+        f.instantiate()
+        f.setupExperiment(startTime=0.0)
+        f.enterInitializationMode()
+        f.exitInitializationMode()
+        fmus.append(f)
+    t, out = 0.0, []
+    for force, h in steps:
+        for f in fmus:
+            f.setReal([0], [force])
+            f.doStep(t, h)
+        out.append([f.getReal([1])[0] for f in fmus])
+        t += h
+    return out
+
+print(repr(run(*{paths!r})))
+"""
+
+
+def test_two_fmus_with_other_models_in_one_process_each_step_their_own(fmus, tmp_path):
+    """RailTrack.fmu and a copy whose slave is the same text but whose track models
+    (``resources/railtrack_fmu_models.py``) add 1 m to the displacement, instantiated one
+    after the other in one process and stepped interleaved: each steps its own FMU's models
+    (the entry script loads the slave once per text of both files), the copy exactly 1 m
+    above the original, the original bit for bit as alone in its process."""
+    old = b"out = [self.w00 + y, yd + self.cb * dF_end]"
+    new = b"out = [self.w00 + y + 1.0, yd + self.cb * dF_end]"
+
+    def edit(name, data):
+        if name != "resources/railtrack_fmu_models.py":
+            return data
+        assert data.count(old) == 1
+        return data.replace(old, new)
+
+    other = edited_fmu(fmus["python"], tmp_path / "other.fmu", edit)
+    h, f = steps_and_forces(30, seed=5)
+    steps = [(float(x), float(y)) for x, y in zip(f, h)]
+    runs = []
+    for paths in ([str(fmus["python"])], [str(fmus["python"]), str(other)]):
+        res = run_python(TWO_FMUS.format(steps=steps, paths=paths))
+        assert res.returncode == 0, res.stderr[-2000:]
+        runs.append(np.array(ast.literal_eval(res.stdout.strip().splitlines()[-1])))
+    alone, both = runs
+    assert np.array_equal(both[:, 0], alone[:, 0])
+    assert np.array_equal(both[:, 1], alone[:, 0] + 1.0)
 
 
 def test_corrupt_fit_resource_stops_at_initialisation(fmus, tmp_path):

@@ -2,7 +2,7 @@
 or lower ones, and the FMU slave sources import nothing of railtrack. Inside the command
 line package ``railtrack/cli/`` (the top layer, one module per command group) there is no
 import circle and no module imports another's private (underscore) names; no module of the
-package passes the size limit.
+package, and no Python source of the FMUs (``fmu_src/*.py``), passes the size limit.
 
 Read from the source text (ast), so a lazy import inside a function counts as well.
 """
@@ -152,3 +152,10 @@ def test_a_module_is_within_the_size_limit(path, dotted):
     if rel in OVER_THE_LIMIT:
         pytest.skip(f"{rel}: {n} lines, being split")
     assert n <= MAX_LINES, f"railtrack/{rel} has {n} lines, more than {MAX_LINES}: split it"
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "fmu_src").rglob("*.py")), ids=lambda p: p.name)
+def test_an_fmu_source_is_within_the_size_limit(path):
+    n = len(path.read_text().splitlines())
+    rel = path.relative_to(ROOT).as_posix()
+    assert n <= MAX_LINES, f"{rel} has {n} lines, more than {MAX_LINES}: split it"

@@ -41,6 +41,8 @@ __all__ = ["FMU_NAME", "FMU_SRC", "SLAVE_SOURCE", "DEFAULT_OUT", "FMU_KINDS", "b
 
 # fmu_src/ of the source tree, or its copy inside an installed package (resources.py)
 SLAVE_SOURCE = FMU_SRC / "railtrack_fmu.py"
+MODELS_SOURCE = FMU_SRC / "railtrack_fmu_models.py"
+"""The slave's track models: it loads them from beside itself (in the FMU, ``resources/``)."""
 ENTRY_SOURCE = FMU_SRC / "railtrack_fmu_entry.py"
 """PythonFMU's entry script: it hands over the class of :data:`SLAVE_SOURCE` (loaded once per
 process: PythonFMU re-executes the entry script on every instantiation and keeps what it
@@ -54,7 +56,7 @@ UNITS = {"contact_force": "N", "rail_displacement": "m", "rail_velocity": "m/s",
          "fit_band_high": "Hz", "contact_force_rate": "N/s", "contact_force_rate2": "N/s2",
          "contact_force_rate3": "N/s3", "wheel_position": "m", "load_filter_frequency": "Hz"}
 LOAD_FILTER_MAX = 20.0
-"""Largest ``load_filter_frequency``, Hz (the slave's ``FILTER_MAX``)."""
+"""Largest ``load_filter_frequency``, Hz (the slave models' ``FILTER_MAX``)."""
 _GRID_KEYS = ("load", "A", "B", "C", "static_deflection", "static_compliance")
 BASE_UNITS = {"N": {"kg": "1", "m": "1", "s": "-2"}, "m": {"m": "1"},
               "m/s": {"m": "1", "s": "-1"}, "Hz": {"s": "-1"},
@@ -172,7 +174,7 @@ def build_fmu(out=DEFAULT_OUT, params_path=None, positions=None, export=None):
         tmp = Path(tmp)
         fits = tmp / "railtrack_fits"
         fits.mkdir()
-        project_files = [fits, SLAVE_SOURCE]
+        project_files = [fits, SLAVE_SOURCE, MODELS_SOURCE]
         source = ENTRY_SOURCE
         if len(docs) == 1:
             (fits / "bogie.json").write_text(json.dumps(docs[0]))
@@ -189,8 +191,10 @@ def build_fmu(out=DEFAULT_OUT, params_path=None, positions=None, export=None):
             # beside the fit, the slave declares its N ports
             source = tmp / ENTRY_SOURCE.name
             shutil.copy2(ENTRY_SOURCE, source)
-            # the entry script finds the slave beside itself when PythonFMU's builder runs it
-            shutil.copy2(SLAVE_SOURCE, tmp / SLAVE_SOURCE.name)
+            # the entry script finds the slave (and the slave its models) beside itself when
+            # PythonFMU's builder runs it
+            for slave in (SLAVE_SOURCE, MODELS_SOURCE):
+                shutil.copy2(slave, tmp / slave.name)
         else:
             for d in docs:
                 (fits / f"{d['pad']}.json").write_text(json.dumps(d))

@@ -2,7 +2,7 @@
 or lower ones, and the FMU slave sources import nothing of railtrack. Inside the command
 line package ``railtrack/cli/`` (the top layer, one module per command group) there is no
 import circle and no module imports another's private (underscore) names; no module of the
-package passes the size limit.
+package, and no Python source of the FMUs (``fmu_src/*.py``), passes the size limit.
 
 Read from the source text (ast), so a lazy import inside a function counts as well.
 """
@@ -155,11 +155,12 @@ def test_a_module_is_within_the_size_limit(path, dotted):
 
 
 @pytest.mark.parametrize("path", sorted(p for p in (ROOT / "fmu_src").rglob("*")
-                                        if p.suffix in (".c", ".h")),
+                                        if p.suffix in (".c", ".h", ".py")),
                          ids=lambda p: p.relative_to(ROOT).as_posix())
-def test_a_c_source_is_within_the_size_limit(path):
-    """The FMUs' C sources keep the modules' limit too (railtrack_model.c had grown to 1348
-    lines before its split)."""
+def test_an_fmu_source_is_within_the_size_limit(path):
+    """The FMUs' sources (C and the PythonFMU slave) keep the modules' limit too
+    (railtrack_model.c had grown to 1348 lines and railtrack_fmu.py to 1108 before their
+    splits)."""
     n = len(path.read_text().splitlines())
     assert n <= MAX_LINES, (f"{path.relative_to(ROOT).as_posix()} has {n} lines, more than "
                             f"{MAX_LINES}: split it")

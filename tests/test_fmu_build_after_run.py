@@ -57,3 +57,43 @@ def test_a_builder_without_binaries_is_refused(tmp_path, monkeypatch):
     spec.loader.exec_module(module)
     with pytest.raises(RailtrackError, match="has no prebuilt binaries"):
         _check_builder(module.FmuBuilder)
+
+
+def test_ctrl_c_inside_that_import_is_the_users_interrupt(tmp_path, monkeypatch):
+    """Ctrl-C while ``pythonfmu`` is being imported surfaces as an ImportError from the
+    KeyboardInterrupt: it propagates (``railtrack.cli.main`` reports it as an interrupt),
+    never swallowed as 'pythonfmu not installed' (a SIGINT 0.2 s into a loaded ``simulate``
+    was lost that way), and the unpacked FMU is removed."""
+    import importlib.abc
+    import importlib.util
+
+    from railtrack.timedomain.tracks import TrackFMU
+    fmu = build_fmu(tmp_path / "fmu")
+
+    class Interrupted(importlib.abc.MetaPathFinder, importlib.abc.Loader):
+        """pythonfmu is found; running its module code is interrupted (a C extension's
+        import under Ctrl-C)."""
+
+        def find_spec(self, name, path=None, target=None):
+            if name == "pythonfmu":
+                return importlib.util.spec_from_loader(name, self)
+            return None
+
+        def create_module(self, spec):
+            return None
+
+        def exec_module(self, module):
+            try:
+                raise KeyboardInterrupt
+            except KeyboardInterrupt as ki:
+                raise ImportError("interrupted while importing pythonfmu") from ki
+
+    for name in [m for m in sys.modules if m == "pythonfmu" or m.startswith("pythonfmu.")]:
+        monkeypatch.delitem(sys.modules, name)
+    monkeypatch.setattr(sys, "meta_path", [Interrupted(), *sys.meta_path])
+    monkeypatch.setattr("tempfile.tempdir", str(tmp_path / "tmp"))
+    (tmp_path / "tmp").mkdir()
+    with pytest.raises(ImportError) as info:
+        TrackFMU(fmu, "medium")
+    assert isinstance(info.value.__cause__, KeyboardInterrupt)
+    assert not list((tmp_path / "tmp").glob("railtrack_fmu_*"))

@@ -71,15 +71,16 @@ def _safe_temp_root():
                          "FMU into; set TMPDIR to one")
 
 
-def _installed_pythonfmu():
+def _installed_pythonfmu(unzipped):
     """Import the installed PythonFMU, if any, before a PythonFMU slave runs in this process:
     the slave imports ``pythonfmu``, and without it in ``sys.modules`` it takes the copy in
     the FMU's resources, a folder removed when the FMU closes; a later ``build_fmu`` in the
-    process then built from that copy an FMU without binaries."""
-    try:
+    process then built from that copy an FMU without binaries. Not caught: Ctrl-C inside
+    the import (an ImportError from the KeyboardInterrupt) is the user's interrupt."""
+    import importlib.util
+    if (Path(unzipped) / "resources" / "slavemodule.txt").is_file() and \
+            importlib.util.find_spec("pythonfmu") is not None:
         import pythonfmu  # noqa: F401
-    except ImportError:  # running FMUs needs no PythonFMU installed
-        pass
 
 
 class TrackFMU:
@@ -135,7 +136,11 @@ class TrackFMU:
                     "grid: 'railtrack fit --load-grid --write --positions ...', then "
                     "'build-fmu')")
         self.stateful = bool(md.coSimulation.canGetAndSetFMUstate)
-        _installed_pythonfmu()
+        try:
+            _installed_pythonfmu(self._unzipped)
+        except BaseException:  # Ctrl-C inside the import: the unpacked FMU goes too
+            shutil.rmtree(self._unzipped, ignore_errors=True)
+            raise
         self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._unzipped,
                               modelIdentifier=md.coSimulation.modelIdentifier,
                               instanceName=instance_name)

@@ -466,3 +466,45 @@ def test_2_a_long_load_scheduled_step_reaches_the_static_curve(fmu_folders, caps
         # load grid, against the nonlinear equilibrium), |v| <= 3e-16 m/s
         assert w == pytest.approx(eq["w0"], rel=2e-9), (h, w)
         assert abs(v) <= 1e-12, (h, v)
+
+
+def test_2_a_ctrl_c_a_library_swallowed_still_ends_the_command(tmp_path, capsys, monkeypatch):
+    """SIGINT whose KeyboardInterrupt a library drops (scipy treats an ImportError from a
+    C extension's interrupted import as 'optional part missing': a SIGINT 0.2 s into a
+    loaded simulate was lost and the run went to its end): noted by the command's handler,
+    it ends the command at the next point that honours it, before anything is written;
+    exit 130, 'railtrack: interrupted'. Here the parser's build swallows one, and in a
+    second run the command's work does before its FMU loop starts."""
+    import signal
+
+    import railtrack.cli as cli
+    from railtrack.cli import parser as parser_module
+
+    def swallowed():
+        try:
+            signal.raise_signal(signal.SIGINT)
+        except KeyboardInterrupt:
+            pass  # what the library did
+
+    real = parser_module.build_parser
+
+    def build():
+        swallowed()
+        return real()
+    monkeypatch.setattr(cli, "build_parser", build)
+    assert cli.main(["equilibrium", "--pad", "medium"]) == 130
+    assert capsys.readouterr().err.strip().splitlines()[-1] == "railtrack: interrupted"
+    monkeypatch.setattr(cli, "build_parser", real)
+    import railtrack.cli.timedomain as td
+    real_rough = td.roughness_of
+
+    def rough(*a, **k):
+        swallowed()
+        return real_rough(*a, **k)
+    monkeypatch.setattr(td, "roughness_of", rough)
+    out = tmp_path / "run.csv"
+    assert cli.main(["simulate", "--pad", "medium", "--roughness", "harmonic", "--frequency",
+                     "100", "--duration", "0.01", "--out", str(out), "--fmu", "native"]) == 130
+    assert capsys.readouterr().err.strip().splitlines()[-1] == "railtrack: interrupted"
+    assert not out.exists() and not out.with_suffix(".json").exists()
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # put back

@@ -11,6 +11,7 @@ A command whose optional packages are missing says which extra to install (exit 
 The package, one module per command group, lowest first (a module imports only modules
 above it in this list; ``tests/test_layout.py`` checks it):
 
+- :mod:`~railtrack.cli.interrupts`: Ctrl-C noted for the whole command;
 - :mod:`~railtrack.cli.output`: ``emit``, ``table``, ``cplx``, ``log`` (stdout and stderr);
 - :mod:`~railtrack.cli.checks`: provenance, warnings, refusals shared by the commands;
 - :mod:`~railtrack.cli.common`: the options every group reads (parameter set, frequency
@@ -32,6 +33,7 @@ import contextlib
 import importlib.util
 import sys
 
+from . import interrupts
 from ..errors import RailtrackError
 from ..extras import missing_extra_message, need
 from .parser import build_parser  # noqa: F401 (railtrack.cli.build_parser, as before)
@@ -64,12 +66,20 @@ def _by_ctrl_c(exc):
 
 
 def main(argv=None):
+    with interrupts.noted():  # Ctrl-C honoured even where a library swallowed it
+        return _main(argv)
+
+
+def _main(argv):
     try:  # the parser imports the option tables of several layers
         parser = build_parser()
         args = parser.parse_args(argv)
     except (KeyboardInterrupt, ImportError) as exc:
         if not _by_ctrl_c(exc):
             raise
+        print("railtrack: interrupted", file=sys.stderr)
+        return 130
+    if interrupts.pending():  # during the parser's imports, dropped by one of them
         print("railtrack: interrupted", file=sys.stderr)
         return 130
     try:

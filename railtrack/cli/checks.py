@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import interrupts
 from ..errors import ParameterError
 from ..outputs import check_file
 from .output import log
@@ -115,12 +116,15 @@ class Deferred:
     def __enter__(self):
         import signal
         import threading
+        if interrupts.pending():  # an earlier Ctrl-C that a library swallowed
+            raise KeyboardInterrupt
         if threading.current_thread() is threading.main_thread():
             self._old = signal.signal(signal.SIGINT, self._note)
         return self
 
     def _note(self, signum, frame):
         self.hit = True
+        interrupts.note()
 
     def progress(self, k):
         if self.forward is not None:

@@ -82,7 +82,7 @@ def test_bands_against_the_bogie_frequency_domain_at_the_mean_load(runs, capsys)
             assert np.max(np.abs(res["causal"][q][j] / ref - 1)) <= 1e-9
     print(f"compare --wheels 2 --load-profile, common load {mean:.0f} N: worst band "
           f"{worst:.3f} dB")
-    # measured 0.62 dB (the 31.5 and 63 Hz bands of one 1.6 s realisation: the mean load is
+    # measured 0.55 dB (the 31.5 and 63 Hz bands of one 1.6 s realisation: the mean load is
     # a small-variation approximation, 1.0 dB for one wheel under 60 -> 40 kN)
     assert worst <= 1.0
 

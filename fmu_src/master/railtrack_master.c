@@ -70,7 +70,7 @@ RT_EXPORT long rt_hermite_run(const rt_fmu *f, const rt_hermite *k, long k0, lon
         u[0] = F, u[1] = 0.0, u[2] = 0.0, u[3] = 0.0;
         s = fmu_step(f, t, h, u, out);
         if (s) {
-            err->call = 1, err->status = s, err->t = t, err->force = Q;
+            err->call = 1, err->status = s, err->t = t, err->force = F;
             kk = -1;
             break;
         }
@@ -264,7 +264,7 @@ RT_EXPORT long rt_wheels_run(const rt_fmu *f, const rt_wheels *k, long k0, long 
             u[j] = F[j], u[N + j] = 0.0, u[2 * N + j] = 0.0, u[3 * N + j] = 0.0;
         s = fmu_step(f, t, h, u, out);
         if (s) {
-            err->call = 1, err->status = s, err->t = t, err->force = Q;
+            err->call = 1, err->status = s, err->t = t, err->force = F[0];
             return -1;
         }
         s = f->set_state(f->component, *f->state);

@@ -272,8 +272,7 @@ def simulate_wheels(track, params, roughness, duration, step, speed, progress=No
     events = []
     report = max(n // 100, 1)
     Qrow = Q.copy()
-    Ufree = np.zeros((4, N))
-    Ufree[0] = Q
+    Ufree = np.zeros((4, N))  # the free response: row 0, each step's start forces
     fast, note, factory = None, "master='python'", None
     if master == "auto" and np.ptp(Q) > 0:  # the compiled loop has one static load
         note = "per-wheel static loads: the steps in Python"

@@ -468,7 +468,8 @@ def test_2_a_long_load_scheduled_step_reaches_the_static_curve(fmu_folders, caps
         assert abs(v) <= 1e-12, (h, v)
 
 
-def test_2_a_ctrl_c_a_library_swallowed_still_ends_the_command(tmp_path, capsys, monkeypatch):
+def test_2_a_ctrl_c_a_library_swallowed_still_ends_the_command(tmp_path, capsys, monkeypatch,
+                                                              request):
     """SIGINT whose KeyboardInterrupt a library drops (scipy treats an ImportError from a
     C extension's interrupted import as 'optional part missing': a SIGINT 0.2 s into a
     loaded simulate was lost and the run went to its end): noted by the command's handler,
@@ -479,6 +480,10 @@ def test_2_a_ctrl_c_a_library_swallowed_still_ends_the_command(tmp_path, capsys,
 
     import railtrack.cli as cli
     from railtrack.cli import parser as parser_module
+    # Python's own handler, whatever the suite inherited (a run started in the background
+    # of a non-interactive shell ignores SIGINT); the inherited one back afterwards
+    inherited = signal.signal(signal.SIGINT, signal.default_int_handler)
+    request.addfinalizer(lambda: signal.signal(signal.SIGINT, inherited))
 
     def swallowed():
         try:
